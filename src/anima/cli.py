@@ -1,0 +1,53 @@
+"""The ``anima`` command. Each capability registers its own subcommands; this file only dispatches.
+
+A command module exposes ``register(subparsers)`` which adds its parsers and sets ``func`` on each; it
+imports heavy libraries (torch, mujoco) inside the functions it sets, so ``anima --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from anima.errors import CheckpointError, ConfigError, MalformedFileError
+
+COMMAND_MODULES = (
+    "anima.motion.commands",  # info, replay
+    "anima.imitate.commands",  # imitate, evaluate, render, plot, pretrained
+    "anima.forecast.commands",  # forecast train/eval/sample
+    "anima.traj.commands",  # traj train/eval/plot
+    "anima.design.commands",  # design train/evaluate/render/export
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="anima", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # capability not built yet
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        result = args.func(args)
+    except (MalformedFileError, ConfigError, CheckpointError, FileNotFoundError) as exc:
+        print(f"anima: error: {exc}", file=sys.stderr)
+        return 1
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
