@@ -1,0 +1,252 @@
+"""BVH (Biovision Hierarchy) reader and writer, any channel order.
+
+Each joint's rotation channels are applied in the listed order, first outermost (R = R_c0 R_c1 R_c2),
+which is also anima's hinge order, so channel angles become hinge angles unchanged. Position channels
+are honoured on the root only (other joints' translation channels must stay at their offsets, which is
+checked). Units: ``scale=None`` infers centimeters (standing height > 20 units) or meters; ``up=None``
+infers Y or Z up from the first frame. The root is rotated so that anima's world is Z up.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from anima.atomic import atomic_path
+from anima.errors import MalformedFileError
+from anima.motion.motion import Motion
+from anima.motion.rotations import euler_to_quat, quat_conj, quat_mul, quat_rotate, quat_to_euler
+from anima.motion.skeleton import Joint, Skeleton
+
+_ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
+_POS = {"xposition": 0, "yposition": 1, "zposition": 2}
+Y_UP_TO_Z_UP = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+class _Tokens:
+    """Whitespace tokens with their line numbers."""
+
+    def __init__(self, path: Path, lines: list[str]):
+        self.path = path
+        self.items = [(i + 1, tok) for i, line in enumerate(lines) for tok in line.split()]
+        self.pos = 0
+
+    def next(self, what: str) -> tuple[int, str]:
+        if self.pos >= len(self.items):
+            last = self.items[-1][0] if self.items else None
+            raise MalformedFileError(self.path, f"file ends early, expected {what}", last)
+        item = self.items[self.pos]
+        self.pos += 1
+        return item
+
+    def expect(self, word: str) -> int:
+        line, tok = self.next(word)
+        if tok.upper() != word.upper():
+            raise MalformedFileError(self.path, f"expected {word!r}, got {tok!r}", line)
+        return line
+
+    def number(self, what: str) -> float:
+        line, tok = self.next(what)
+        try:
+            v = float(tok)
+        except ValueError:
+            raise MalformedFileError(self.path, f"expected a number for {what}, got {tok!r}", line) from None
+        if not np.isfinite(v):
+            raise MalformedFileError(self.path, f"non-finite {what}", line)
+        return v
+
+
+def _parse_hierarchy(tok: _Tokens):
+    """Returns joints as dicts: name, parent, offset, channels, end (end-site offset or None)."""
+    joints: list[dict] = []
+    tok.expect("HIERARCHY")
+    line, kind = tok.next("ROOT")
+    if kind.upper() != "ROOT":
+        raise MalformedFileError(tok.path, f"expected ROOT, got {kind!r}", line)
+    stack: list[int] = []
+
+    def parse_joint(parent: int) -> None:
+        _, name = tok.next("joint name")
+        tok.expect("{")
+        tok.expect("OFFSET")
+        offset = np.array([tok.number("OFFSET x"), tok.number("OFFSET y"), tok.number("OFFSET z")])
+        line = tok.expect("CHANNELS")
+        n = int(tok.number("channel count"))
+        channels = [tok.next("channel")[1].lower() for _ in range(n)]
+        for c in channels:
+            if c not in _ROT and c not in _POS:
+                raise MalformedFileError(tok.path, f"unknown channel {c!r} in joint {name}", line)
+        joints.append({"name": name, "parent": parent, "offset": offset, "channels": channels, "end": None,
+                       "line": line})
+        me = len(joints) - 1
+        stack.append(me)
+        while True:
+            line, word = tok.next("JOINT, End Site or }")
+            w = word.upper()
+            if w == "JOINT":
+                parse_joint(me)
+            elif w == "END":
+                tok.expect("Site")
+                tok.expect("{")
+                tok.expect("OFFSET")
+                end = np.array([tok.number("End Site x"), tok.number("End Site y"), tok.number("End Site z")])
+                tok.expect("}")
+                joints[me]["end"] = end
+            elif w == "}":
+                stack.pop()
+                return
+            else:
+                raise MalformedFileError(tok.path, f"unexpected {word!r} in joint {name}", line)
+
+    parse_joint(-1)
+    return joints
+
+
+def read_bvh(path: str | Path, scale: float | None = None, up: str | None = None) -> Motion:
+    """Read a BVH file into a :class:`Motion` (Z up, meters)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError as exc:
+        raise MalformedFileError(path, f"cannot read: {exc}") from exc
+    motion_line = next((i for i, ln in enumerate(lines) if ln.strip().upper() == "MOTION"), None)
+    if motion_line is None:
+        raise MalformedFileError(path, "no MOTION section")
+    tok = _Tokens(path, lines[:motion_line])
+    joints = _parse_hierarchy(tok)
+    if tok.pos != len(tok.items):
+        raise MalformedFileError(path, "text after the hierarchy", tok.items[tok.pos][0])
+    header = [(motion_line + 1 + k, lines[motion_line + k].split(":")) for k in (1, 2)
+              if motion_line + k < len(lines)]
+    if len(header) < 2 or header[0][1][0].strip().lower() != "frames" or "frame time" not in \
+            header[1][1][0].strip().lower():
+        raise MalformedFileError(path, "expected 'Frames:' and 'Frame Time:' after MOTION", motion_line + 2)
+    try:
+        n_frames = int(header[0][1][1])
+        frame_time = float(header[1][1][1])
+    except (ValueError, IndexError):
+        raise MalformedFileError(path, "bad Frames / Frame Time values", motion_line + 2) from None
+    if frame_time <= 0 or not np.isfinite(frame_time):
+        raise MalformedFileError(path, f"Frame Time must be positive, got {frame_time}", motion_line + 3)
+    n_channels = sum(len(j["channels"]) for j in joints)
+    first = motion_line + 3
+    data_lines = lines[first:first + n_frames]
+    if len(data_lines) < n_frames:
+        raise MalformedFileError(path, f"header says {n_frames} frames, file has {len(data_lines)}",
+                                 first + len(data_lines))
+    data = np.empty((n_frames, n_channels))
+    for k, line in enumerate(data_lines):
+        vals = line.split()
+        if len(vals) != n_channels:
+            raise MalformedFileError(path, f"frame has {len(vals)} values, expected {n_channels}", first + k + 1)
+        try:
+            data[k] = np.array(vals, dtype=np.float64)
+        except ValueError:
+            raise MalformedFileError(path, "frame holds a non-number", first + k + 1) from None
+        if not np.all(np.isfinite(data[k])):
+            raise MalformedFileError(path, "frame holds NaN/inf", first + k + 1)
+    fps = 1.0 / frame_time
+    if abs(fps - round(fps)) < 0.01:  # 'Frame Time: 0.016667' means 60 fps
+        fps = float(round(fps))
+    return _to_motion(path, joints, data, fps, scale, up)
+
+
+def _to_motion(path: Path, joints: list[dict], data: np.ndarray, fps: float, scale: float | None,
+               up: str | None) -> Motion:
+    col = 0
+    skel_joints, angles, root_pos = [], [], np.zeros((len(data), 3))
+    root_rot = np.tile(IDENTITY, (len(data), 1))
+    for j in joints:
+        chans = j["channels"]
+        cols = {c: col + i for i, c in enumerate(chans)}
+        col += len(chans)
+        rot_axes = "".join(_ROT[c] for c in chans if c in _ROT)
+        rot_cols = [cols[c] for c in chans if c in _ROT]
+        ang = np.deg2rad(data[:, rot_cols])
+        if j["parent"] < 0:
+            for c, axis in _POS.items():
+                if c in cols:
+                    root_pos[:, axis] = data[:, cols[c]]
+            root_pos += j["offset"]
+            if rot_axes:
+                root_rot = euler_to_quat(ang, rot_axes)
+        else:
+            for c in _POS:
+                if c in cols and np.ptp(data[:, cols[c]]) > 1e-6:
+                    raise MalformedFileError(path, f"joint {j['name']} animates translation; only the root may",
+                                             j["line"])
+            angles.append(ang)
+        children = [k for k in joints if k["parent"] is not None and k is not j and
+                    joints.index(k) > joints.index(j) and k["parent"] == joints.index(j)]
+        end = j["end"] if j["end"] is not None else (np.mean([c["offset"] for c in children], axis=0)
+                                                     if children else np.zeros(3))
+        dofs = rot_axes if j["parent"] >= 0 else ""
+        skel_joints.append(Joint(j["name"], j["parent"], j["offset"], IDENTITY, dofs,
+                                 np.tile([-np.pi, np.pi], (len(dofs), 1)), end))
+    skeleton = Skeleton(tuple(skel_joints), name=path.stem)
+    angles_arr = np.concatenate(angles, axis=1) if angles else np.zeros((len(data), 0))
+    motion = Motion(skeleton, fps, root_pos, root_rot, angles_arr, name=path.stem)
+    if up is None:
+        up = _infer_up(motion)
+    if scale is None:
+        height = np.ptp(motion.global_positions()[0][:, "xyz".index(up)])
+        scale = 0.01 if height > 20 else 1.0
+    motion = Motion(skeleton.scaled(scale), fps, root_pos * scale, root_rot, angles_arr, name=path.stem)
+    if up == "y":
+        t = len(data)
+        motion = Motion(motion.skeleton, fps, quat_rotate(np.broadcast_to(Y_UP_TO_Z_UP, (t, 4)), motion.root_pos),
+                        quat_mul(Y_UP_TO_Z_UP, motion.root_quat), angles_arr, name=path.stem)
+    return motion
+
+
+def _infer_up(motion: Motion) -> str:
+    """Y or Z: whichever axis the first pose spans most (a person is taller than wide on Y/Z)."""
+    pos = motion.slice(0, 1).global_positions()[0]
+    spans = np.ptp(pos, axis=0)
+    return "y" if spans[1] >= spans[2] else "z"
+
+
+def write_bvh(path: str | Path, motion: Motion) -> None:
+    """Write ``motion`` as BVH: Y up, centimeters, root position + ZYX rotation channels on every joint.
+
+    Each joint's channels hold its full local rotation (rest x pose), so skeletons whose joints have
+    rest rotations or fewer hinges (ASF) round-trip to the same global joint positions.
+    """
+    skel = motion.skeleton
+    to_y_up = quat_conj(Y_UP_TO_Z_UP)
+    cm = 100.0
+    # world-frame (BVH-frame) local rotations: rest * pose, root expressed Y up
+    local = quat_mul(np.broadcast_to(skel.rest_quats, (motion.num_frames, skel.num_joints, 4)),
+                     motion.local_quats())
+    local[:, 0] = quat_mul(to_y_up, motion.root_quat)
+    root_pos = quat_rotate(np.broadcast_to(to_y_up, (motion.num_frames, 4)), motion.root_pos) * cm
+    eul = np.rad2deg(quat_to_euler(local, "zyx"))  # [T, J, 3]
+    out = ["HIERARCHY"]
+
+    def emit(i: int, depth: int) -> None:
+        j = skel.joints[i]
+        pad = "  " * depth
+        out.append(f"{pad}{'ROOT' if j.parent < 0 else 'JOINT'} {j.name}")
+        out.append(f"{pad}{{")
+        off = j.offset * cm if j.parent >= 0 else np.zeros(3)
+        out.append(f"{pad}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
+        chans = "Xposition Yposition Zposition " if j.parent < 0 else ""
+        out.append(f"{pad}  CHANNELS {6 if j.parent < 0 else 3} {chans}Zrotation Yrotation Xrotation")
+        kids = skel.children(i)
+        for k in kids:
+            emit(k, depth + 1)
+        if not kids:
+            e = j.bone_end * cm
+            out += [f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}",
+                    f"{pad}  }}"]
+        out.append(f"{pad}}}")
+
+    emit(0, 0)
+    out += ["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.8f}"]
+    for t in range(motion.num_frames):
+        row = np.concatenate([root_pos[t], eul[t].reshape(-1)])
+        out.append(" ".join(f"{v:.6f}" for v in row))
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(out) + "\n")
