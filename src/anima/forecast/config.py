@@ -1,0 +1,67 @@
+"""Training configuration of the forecasting models (one dataclass, model-specific defaults resolved once)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import field
+
+from anima.errors import ConfigError
+
+MODELS = ("cvae", "dsf", "dlow")
+DATASETS = ("humaneva", "cmu")
+
+# Per-model defaults for the fields left at None. Epoch counts are sized to ~20-30 min on one CPU thread
+# (the authors' 500 epochs took ~1 h (CVAE) and ~5 h (DLow) in float64 here, ANCHORS.md).
+MODEL_DEFAULTS = {
+    "cvae": {"epochs": 300, "batch_size": 64, "lr": 1e-3},
+    "dlow": {"epochs": 40, "batch_size": 16, "lr": 5e-4},
+    "dsf": {"epochs": 40, "batch_size": 16, "lr": 5e-4},
+}
+
+
+def _f(default, help_text: str):
+    return field(default=default, metadata={"help": help_text})
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything ``anima forecast train`` needs; fields left ``None`` take the model's default."""
+
+    dataset: str = _f("humaneva", "humaneva | cmu")
+    model: str = _f("cvae", "cvae | dsf | dlow")
+    seed: int = _f(0, "random seed (data sampling, init, latents)")
+    epochs: int | None = _f(None, "epochs (cvae 300, dsf/dlow 40)")
+    windows_per_epoch: int = _f(1000, "training windows (contexts) drawn per epoch")
+    batch_size: int | None = _f(None, "contexts per step (cvae 64, dsf/dlow 16)")
+    lr: float | None = _f(None, "Adam learning rate (cvae 1e-3, dsf/dlow 5e-4)")
+    lr_const_frac: float = _f(0.2, "fraction of epochs at constant lr before a linear decay to 0")
+    nz: int = _f(128, "CVAE latent size n_z")
+    hidden: int = _f(128, "GRU hidden size")
+    beta_vae: float = _f(0.01, "CVAE KL weight (0.01 HumanEva-I)")
+    lambda_v: float = _f(1000.0, "CVAE continuity weight on the first predicted pose")
+    num_samples: int = _f(50, "K (DLow maps) or N (DSF budget)")
+    beta: float = _f(1.0, "DLow KL weight")
+    lambda_d: float = _f(50.0, "DLow diversity energy weight")
+    lambda_r: float = _f(2.0, "DLow reconstruction energy weight")
+    sigma_d: float = _f(20.0, "DLow RBF scale sigma_d, meters^2")
+    dpp_scale: float = _f(0.05, "DSF similarity scale k in exp(-k d^2), 1/meters^2")
+    dpp_rho: float = _f(0.9, "DSF quality radius: prior mass inside R")
+    cvae: str | None = _f(None, "frozen CVAE for dsf/dlow: a run dir or checkpoint (default: shipped)")
+    threads: int = _f(1, "torch CPU threads")
+    max_minutes: float | None = _f(None, "stop (after checkpointing) once this much training time is spent")
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ConfigError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)}")
+        if self.dataset not in DATASETS:
+            raise ConfigError(f"unknown dataset {self.dataset!r}; valid: {', '.join(DATASETS)}")
+        for name in ("windows_per_epoch", "nz", "hidden", "threads"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1")
+        if self.num_samples < 2:
+            raise ConfigError("num_samples must be >= 2")
+
+    def resolved(self) -> TrainConfig:
+        """A copy with every ``None`` model default filled in."""
+        fill = {k: v for k, v in MODEL_DEFAULTS[self.model].items() if getattr(self, k) is None}
+        return dataclasses.replace(self, **fill)

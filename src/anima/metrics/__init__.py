@@ -1,0 +1,1 @@
+"""Evaluation metrics: pure functions over numpy arrays, one module per task family."""
