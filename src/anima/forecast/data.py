@@ -168,9 +168,12 @@ def load_humaneva(path: str | Path | None = None) -> MotionData:
 
         path = require_data(*HUMANEVA_FILE)
     path = Path(path)
+    import pickle
+    import zipfile
+
     try:
         raw = np.load(path, allow_pickle=True)["positions_3d"].item()
-    except (OSError, KeyError, ValueError, AttributeError) as exc:
+    except (OSError, KeyError, ValueError, AttributeError, pickle.UnpicklingError, zipfile.BadZipFile) as exc:
         raise MalformedFileError(path, f"not a VideoPose3D positions_3d npz: {exc}") from exc
     if not isinstance(raw, dict):
         raise MalformedFileError(path, "positions_3d must be a dict subject -> {take: [T, 15, 3]}")
