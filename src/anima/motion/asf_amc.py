@@ -87,14 +87,8 @@ def _parse_bone_block(path: Path, lines: list[tuple[int, str]], length_scale: fl
     return bone
 
 
-def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
-    """Read an ASF skeleton. Joint = bone (placed at the bone's start); root first."""
-    path = Path(path)
-    try:
-        raw = path.read_text(errors="replace").splitlines()
-    except OSError as exc:
-        raise MalformedFileError(path, f"cannot read: {exc}") from exc
-    lines = [(i + 1, ln.strip()) for i, ln in enumerate(raw) if ln.strip() and not ln.strip().startswith("#")]
+def _scan_sections(path: Path, lines: list[tuple[int, str]], length_scale: float):
+    """Root axis order and orientation, bones by name, and raw hierarchy lines of an ASF file."""
     section, bones, block, hierarchy = "", {}, None, []
     root_axis_order = "XYZ"
     root_orient = [0.0, 0.0, 0.0]
@@ -125,6 +119,10 @@ def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
         raise MalformedFileError(path, "file ends inside a bone block", lines[-1][0] if lines else None)
     if not bones:
         raise MalformedFileError(path, "no :bonedata bones found")
+    return root_axis_order, root_orient, bones, hierarchy
+
+
+def _parent_map(path: Path, bones: dict, hierarchy: list) -> dict[str, str]:
     parent_of: dict[str, str] = {}
     for lineno, tok in hierarchy:
         for child in tok[1:]:
@@ -136,6 +134,19 @@ def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
     missing = sorted(set(bones) - set(parent_of))
     if missing:
         raise MalformedFileError(path, f"bones missing from :hierarchy: {missing}")
+    return parent_of
+
+
+def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
+    """Read an ASF skeleton. Joint = bone (placed at the bone's start); root first."""
+    path = Path(path)
+    try:
+        raw = path.read_text(errors="replace").splitlines()
+    except OSError as exc:
+        raise MalformedFileError(path, f"cannot read: {exc}") from exc
+    lines = [(i + 1, ln.strip()) for i, ln in enumerate(raw) if ln.strip() and not ln.strip().startswith("#")]
+    root_axis_order, root_orient, bones, hierarchy = _scan_sections(path, lines, length_scale)
+    parent_of = _parent_map(path, bones, hierarchy)
 
     root_axis = _axis_quat(root_orient, root_axis_order)
     order: list[str] = []

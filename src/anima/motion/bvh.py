@@ -17,7 +17,7 @@ from anima.atomic import atomic_path
 from anima.errors import MalformedFileError
 from anima.motion.motion import Motion
 from anima.motion.rotations import euler_to_quat, quat_conj, quat_mul, quat_rotate, quat_to_euler
-from anima.motion.skeleton import Joint, Skeleton
+from anima.motion.skeleton import Joint, Skeleton, bone_end_from_children
 
 _ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _POS = {"xposition": 0, "yposition": 1, "zposition": 2}
@@ -180,8 +180,7 @@ def _to_motion(path: Path, joints: list[dict], data: np.ndarray, fps: float, sca
             angles.append(ang)
         children = [k for k in joints if k["parent"] is not None and k is not j and
                     joints.index(k) > joints.index(j) and k["parent"] == joints.index(j)]
-        end = j["end"] if j["end"] is not None else (np.mean([c["offset"] for c in children], axis=0)
-                                                     if children else np.zeros(3))
+        end = j["end"] if j["end"] is not None else bone_end_from_children([c["offset"] for c in children])
         dofs = rot_axes if j["parent"] >= 0 else ""
         skel_joints.append(Joint(j["name"], j["parent"], j["offset"], IDENTITY, dofs,
                                  np.tile([-np.pi, np.pi], (len(dofs), 1)), end))
@@ -239,8 +238,8 @@ def write_bvh(path: str | Path, motion: Motion) -> None:
             emit(k, depth + 1)
         if not kids:
             e = j.bone_end * cm
-            out += [f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}",
-                    f"{pad}  }}"]
+            out.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}",
+                        f"{pad}  }}"])
         out.append(f"{pad}}}")
 
     emit(0, 0)

@@ -23,7 +23,7 @@ from anima.motion.rotations import (
     quat_rotate,
     slerp,
 )
-from anima.motion.skeleton import Joint, Skeleton
+from anima.motion.skeleton import Joint, Skeleton, bone_end_from_children
 
 SPHERICAL_AXES = "zyx"
 Y_UP_TO_Z_UP = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])
@@ -36,7 +36,13 @@ def _line_of(text: str, needle: str) -> int | None:
 
 
 def read_character(path: str | Path) -> Skeleton:
-    """The joint tree of a DeepMimic character file."""
+    """The joint tree of a DeepMimic character file, joints in depth-first order (MuJoCo's order)."""
+    skeleton = _read_character_in_file_order(path)
+    return skeleton.reordered(skeleton.depth_first_order())
+
+
+def _read_character_in_file_order(path: str | Path) -> Skeleton:
+    """Joints in the file's ID order, which is the column order of its motion files."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -73,7 +79,7 @@ def read_character(path: str | Path) -> Skeleton:
     for i, j in enumerate(joints):
         kids = [c.offset for c in joints if c.parent == i]
         if kids:
-            end = np.mean(kids, axis=0)
+            end = bone_end_from_children(kids)
         else:
             b = shapes.get(j.name, {})
             end = 2.0 * np.array([b.get("AttachX", 0.0), b.get("AttachY", 0.0), b.get("AttachZ", 0.0)])
@@ -81,10 +87,10 @@ def read_character(path: str | Path) -> Skeleton:
     return Skeleton(tuple(out), name=path.stem)
 
 
-def read_deepmimic(path: str | Path, character: str | Path | Skeleton) -> Motion:
-    """Read a DeepMimic motion file; ``character`` is the character file or its parsed skeleton."""
+def read_deepmimic(path: str | Path, character: str | Path) -> Motion:
+    """Read a DeepMimic motion file with its character file; joints come out in depth-first order."""
     path = Path(path)
-    skeleton = character if isinstance(character, Skeleton) else read_character(character)
+    skeleton = _read_character_in_file_order(character)
     kinds = ["spherical" if j.dof_axes == SPHERICAL_AXES else "revolute" if j.dof_axes else "none"
              for j in skeleton.joints]
     width = 8 + sum(_WIDTH[k] for k in kinds[1:])
@@ -135,7 +141,7 @@ def read_deepmimic(path: str | Path, character: str | Path | Skeleton) -> Motion
     root_quat = quat_mul(Y_UP_TO_Z_UP, root_quat)
     blank = Motion(skeleton, fps, root_pos, root_quat, np.zeros((t, skeleton.num_dofs)), name=path.stem,
                    cyclic=spec.get("Loop", "none") == "wrap")
-    return blank.with_angles_from_quats(local)
+    return blank.with_angles_from_quats(local).depth_first()
 
 
 def _uniform(times, dt, root_pos, root_quat, local):

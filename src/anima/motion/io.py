@@ -52,9 +52,9 @@ def load_motion(path: str | Path, skeleton: str | Path | None = None, fps: float
         asf = Path(skeleton) if skeleton else find_skeleton_for(path)
         if asf is None:
             raise MalformedFileError(path, "no ASF skeleton found next to this AMC; pass --skeleton FILE.asf")
-        return read_amc(path, read_asf(asf), fps=fps or _amc_fps(path))
+        return read_amc(path, read_asf(asf), fps=fps or _amc_fps(path)).depth_first()
     if ext == ".bvh":
-        return read_bvh(path)
+        return read_bvh(path).depth_first()
     if ext in (".txt", ".json"):
         char = Path(skeleton) if skeleton else path.parent.parent / "characters" / "humanoid3d.txt"
         if not char.exists():

@@ -129,6 +129,15 @@ class Motion:
         return replace(self, fps=float(fps), root_pos=root_pos, root_quat=quat_normalize(root_quat),
                        angles=angles)
 
+    def depth_first(self) -> Motion:
+        """The same motion with joints in depth-first order, so ``angles`` line up with MuJoCo's qpos."""
+        order = self.skeleton.depth_first_order()
+        if order == list(range(self.skeleton.num_joints)):
+            return self
+        slices = self.skeleton.dof_slices
+        cols = np.concatenate([np.arange(slices[i].start, slices[i].stop) for i in order]).astype(int)
+        return replace(self, skeleton=self.skeleton.reordered(order), angles=self.angles[:, cols])
+
     def with_angles_from_quats(self, local: np.ndarray) -> Motion:
         """Replace hinge angles with the decomposition of local rotations [T, J, 4]."""
         angles = np.zeros_like(self.angles)

@@ -5,6 +5,8 @@ scipy's ``Rotation`` uses (x, y, z, w); the two conversions below are the only p
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -137,7 +139,9 @@ def quat_to_euler(q: np.ndarray, axes: str) -> np.ndarray:
     shape = q.shape[:-1]
     if len(axes) != 3 or len(set(axes)) != 3:
         raise ValueError(f"quat_to_euler needs three distinct axes, got {axes!r}")
-    angles = to_scipy(q).as_euler(axes.upper(), degrees=False)  # uppercase = intrinsic in scipy
+    with warnings.catch_warnings():  # gimbal lock is expected at times; scipy's answer is still exact
+        warnings.simplefilter("ignore", UserWarning)
+        angles = to_scipy(q).as_euler(axes.upper(), degrees=False)  # uppercase = intrinsic in scipy
     return angles.reshape(*shape, 3)
 
 
@@ -158,7 +162,7 @@ def project_to_axes(q: np.ndarray, axes: str) -> np.ndarray:
 
 def heading_angle(q: np.ndarray) -> np.ndarray:
     """Yaw about +Z of the rotated +X axis (Z-up world), radians."""
-    fwd = quat_rotate(q, np.broadcast_to(AXES["x"], q.shape[:-1] + (3,)))
+    fwd = quat_rotate(q, np.broadcast_to(AXES["x"], (*q.shape[:-1], 3)))
     return np.arctan2(fwd[..., 1], fwd[..., 0])
 
 

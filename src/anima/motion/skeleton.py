@@ -13,7 +13,7 @@ Conventions (shared by every reader and by the MuJoCo builder):
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -96,6 +96,23 @@ class Skeleton:
     def children(self, i: int) -> list[int]:
         return [k for k, j in enumerate(self.joints) if j.parent == i]
 
+    def depth_first_order(self) -> list[int]:
+        """Joint indices in depth-first pre-order (children in their listed order): MuJoCo's body and
+        qpos order for a tree built from this skeleton."""
+        order, stack = [], [0]
+        while stack:
+            i = stack.pop()
+            order.append(i)
+            stack.extend(reversed(self.children(i)))
+        return order
+
+    def reordered(self, order: list[int]) -> Skeleton:
+        """The same tree with joints listed in ``order`` (which must keep parents before children)."""
+        new = {old: k for k, old in enumerate(order)}
+        joints = tuple(replace(self.joints[old], parent=new[self.joints[old].parent] if k else -1)
+                       for k, old in enumerate(order))
+        return Skeleton(joints, name=self.name)
+
     def rest_positions(self) -> np.ndarray:
         """Joint positions [J, 3] at zero pose with the root at the origin, in the root frame."""
         pos = np.zeros((self.num_joints, 3))
@@ -177,6 +194,16 @@ class Skeleton:
                 depth[i] = depth[j.parent] + np.linalg.norm(j.offset)
         feet = [i for i, n in enumerate(self.names) if re.search("foot|ankle", n, re.IGNORECASE)]
         return float(max(depth[feet]) if feet else depth.max())
+
+
+def bone_end_from_children(offsets: list[np.ndarray]) -> np.ndarray:
+    """Where a bone ends given its children's offsets: the farthest child (twist and share bones sit
+    close to the joint), or the mean when several children are about equally far (a chest)."""
+    if not offsets:
+        return np.zeros(3)
+    lengths = np.array([np.linalg.norm(o) for o in offsets])
+    far = [o for o, n in zip(offsets, lengths, strict=True) if n >= 0.8 * lengths.max()]
+    return np.mean(far, axis=0)
 
 
 def relative_rest(parent_quat: np.ndarray, child_quat: np.ndarray) -> np.ndarray:
