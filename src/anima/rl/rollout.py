@@ -1,0 +1,444 @@
+"""Rollouts: run a policy in gymnasium-API envs and return batched float32 numpy arrays.
+
+Two samplers with one interface, ``collect(policy, iteration, horizon) -> Rollout``:
+
+- :class:`SerialSampler`: envs and policy in this process (1 worker, tests, debugging).
+- :class:`ParallelSampler`: one worker process per core. Each worker builds its own envs (from a picklable
+  ``env_fn``: a top-level function or ``functools.partial``) and keeps its own copy of the policy; once per
+  iteration the trainer broadcasts the weights *and* normaliser statistics (one ``state_dict``), the
+  workers run ``horizon`` steps per env with 1 torch thread each, and send their arrays back.
+
+Envs follow gymnasium: ``reset(seed=) -> (obs, info)``, ``step(a) -> (obs, reward, terminated, truncated,
+info)``. The sampler resets finished envs itself (no autoreset wrapper) and keeps the final observation of
+each *truncated* episode so PPO can bootstrap from its value.
+
+Determinism: the sampling noise of worker ``w`` in iteration ``k`` comes from a generator seeded with
+``(seed, k, w)``; with ``reset_every_iteration`` (default) every env is also reset at the start of each
+iteration with a seed derived from ``(seed, k, w, i)``. A rollout is then a pure function of the policy
+weights and the iteration number, which makes ``--resume`` continue exactly. The cost: an episode never
+spans two iterations (it is cut and bootstrapped, like a time limit), so keep ``horizon`` (steps per env per
+iteration) well above the episode length.
+
+NaN guard: when an env returns a NaN/inf observation or reward, or its ``info[unstable_key]`` is true (the
+simulation blew up), that episode ends there as *terminated* (no bootstrap; a non-finite reward becomes 0),
+the env is reset, and the event is counted (``nan_guard`` / ``sim_unstable`` in the episode records). A
+non-finite *action* from the policy is a training failure and raises.
+
+Episode records (``Rollout.episodes``): one dict per finished episode with ``return``, ``length``, the
+episode mean of every numeric ``info`` entry whose key starts with one of ``mean_info_prefixes`` (default
+``reward/``, e.g. ``reward/pose``), and 0/1 flags ``sim_unstable`` and ``nan_guard``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import pickle
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from anima.rl.policies import Policy
+
+EnvFn = Callable[[], Any]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Batches of observations/actions: arrays (or dicts of arrays) stacked along new leading axes, or, for
+# structured policies, nested Python lists of opaque items.
+# ---------------------------------------------------------------------------------------------------------
+def tree_stack(items: Sequence[Any]) -> Any:
+    """Stack a list of arrays (or of dicts of arrays) along a new axis 0; floats become float32."""
+    first = items[0]
+    if isinstance(first, dict):
+        return {k: tree_stack([x[k] for x in items]) for k in first}
+    arr = np.stack([np.asarray(x) for x in items])
+    return arr.astype(np.float32, copy=False) if np.issubdtype(arr.dtype, np.floating) else arr
+
+
+def tree_concat(trees: Sequence[Any], axis: int) -> Any:
+    first = trees[0]
+    if isinstance(first, dict):
+        return {k: tree_concat([t[k] for t in trees], axis) for k in first}
+    return np.concatenate(trees, axis=axis)
+
+
+def tree_reshape_tn(tree: Any) -> Any:
+    """``[T, N, ...] -> [T*N, ...]`` (time-major) for every array in the tree."""
+    if isinstance(tree, dict):
+        return {k: tree_reshape_tn(v) for k, v in tree.items()}
+    return tree.reshape(tree.shape[0] * tree.shape[1], *tree.shape[2:])
+
+
+def take(data: Any, idx: Any) -> Any:
+    """Rows ``idx`` of a batch: arrays/tensors indexed on dim 0, dicts recursively, lists itemwise."""
+    if isinstance(data, dict):
+        return {k: take(v, idx) for k, v in data.items()}
+    if isinstance(data, list):
+        if isinstance(idx, torch.Tensor):
+            idx = idx.tolist()
+        return [data[i] for i in idx]
+    return data[idx]
+
+
+def all_finite(x: Any) -> bool:
+    """True if every number in ``x`` (array, scalar, dict/list/tuple of them) is finite; other types pass."""
+    if isinstance(x, np.ndarray):
+        return not np.issubdtype(x.dtype, np.number) or bool(np.isfinite(x).all())
+    if isinstance(x, float | int | np.number):
+        return bool(np.isfinite(x))
+    if isinstance(x, dict):
+        return all(all_finite(v) for v in x.values())
+    if isinstance(x, list | tuple):
+        return all(all_finite(v) for v in x)
+    if isinstance(x, torch.Tensor):
+        return bool(torch.isfinite(x).all())
+    return True
+
+
+def _seed_int(*parts: int) -> int:
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1, np.uint32)[0])
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The rollout record
+# ---------------------------------------------------------------------------------------------------------
+@dataclass
+class Rollout:
+    """``horizon`` steps of ``num_envs`` envs. Arrays are ``[T, N]`` float32/bool unless stated.
+
+    ``obs``/``actions``: ``[T, N, ...]`` arrays (or dicts of them) for flat policies, nested lists
+    ``[T][N]`` of items for structured ones. ``last_obs``: the observation after the last step (``[N, ...]``
+    or a list of N). ``final_obs``: the final observations of truncated episodes (stacked ``[K, ...]`` or a
+    list of K) with ``final_index[K, 2]`` = (t, env) of the step that truncated.
+    """
+
+    obs: Any
+    actions: Any
+    log_probs: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    last_obs: Any
+    final_obs: Any
+    final_index: np.ndarray
+    episodes: list[dict[str, float]] = field(default_factory=list)
+
+    @property
+    def horizon(self) -> int:
+        return self.rewards.shape[0]
+
+    @property
+    def num_envs(self) -> int:
+        return self.rewards.shape[1]
+
+
+def concat_rollouts(parts: Sequence[Rollout], structured: bool) -> Rollout:
+    """Join rollouts of disjoint env sets (same horizon) along the env axis."""
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [p.num_envs for p in parts[:-1]])
+    if structured:
+        obs = [[x for p in parts for x in p.obs[t]] for t in range(parts[0].horizon)]
+        actions = [[x for p in parts for x in p.actions[t]] for t in range(parts[0].horizon)]
+        last_obs = [x for p in parts for x in p.last_obs]
+        final_obs = [x for p in parts for x in p.final_obs]
+    else:
+        obs = tree_concat([p.obs for p in parts], 1)
+        actions = tree_concat([p.actions for p in parts], 1)
+        last_obs = tree_concat([p.last_obs for p in parts], 0)
+        with_final = [p.final_obs for p in parts if p.final_index.shape[0] > 0]
+        final_obs = tree_concat(with_final, 0) if with_final else parts[0].final_obs
+    final_index = np.concatenate(
+        [p.final_index + np.array([0, o]) for p, o in zip(parts, offsets, strict=True)]
+    )
+    return Rollout(
+        obs=obs,
+        actions=actions,
+        log_probs=np.concatenate([p.log_probs for p in parts], 1),
+        rewards=np.concatenate([p.rewards for p in parts], 1),
+        terminated=np.concatenate([p.terminated for p in parts], 1),
+        truncated=np.concatenate([p.truncated for p in parts], 1),
+        last_obs=last_obs,
+        final_obs=final_obs,
+        final_index=final_index.astype(np.int64).reshape(-1, 2),
+        episodes=[e for p in parts for e in p.episodes],
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
+# One set of envs stepping one policy (used in-process and inside each worker process)
+# ---------------------------------------------------------------------------------------------------------
+class EnvRunner:
+    """``num_envs`` envs from ``env_fn``, stepped together; keeps per-episode statistics."""
+
+    def __init__(
+        self,
+        env_fn: EnvFn,
+        num_envs: int,
+        seed: int,
+        worker_id: int = 0,
+        reset_every_iteration: bool = True,
+        clip_actions: bool = True,
+        unstable_key: str = "sim_unstable",
+        mean_info_prefixes: tuple[str, ...] = ("reward/",),
+    ):
+        self.envs = [env_fn() for _ in range(num_envs)]
+        self.seed, self.worker_id = int(seed), int(worker_id)
+        self.reset_every_iteration = reset_every_iteration
+        self.unstable_key = unstable_key
+        self.mean_info_prefixes = tuple(mean_info_prefixes)
+        self.bounds = [self._bounds(env) if clip_actions else None for env in self.envs]
+        self.obs: list[Any] | None = None
+        self._ep: list[dict[str, float]] = []
+
+    @staticmethod
+    def _bounds(env: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        space = getattr(env, "action_space", None)
+        low, high = getattr(space, "low", None), getattr(space, "high", None)
+        if low is None or high is None:
+            return None
+        low, high = np.asarray(low, np.float32), np.asarray(high, np.float32)
+        return (low, high) if np.isfinite(low).all() and np.isfinite(high).all() else None
+
+    def _reset(self, i: int, seed: int | None) -> Any:
+        obs, _ = self.envs[i].reset(seed=seed)
+        self._ep[i] = {"return": 0.0, "length": 0.0}
+        return obs
+
+    def _reset_all(self, iteration: int) -> None:
+        self._ep = [{} for _ in self.envs]
+        self.obs = [
+            self._reset(i, _seed_int(self.seed, iteration, self.worker_id, i)) for i in range(len(self.envs))
+        ]
+
+    def _batch(self, items: list[Any], structured: bool) -> Any:
+        return list(items) if structured else tree_stack(items)
+
+    def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
+        """Run ``horizon`` steps in every env with ``policy`` and return them as a :class:`Rollout`."""
+        structured = bool(getattr(policy, "structured", False))
+        if self.obs is None or self.reset_every_iteration:
+            self._reset_all(iteration)
+        gen = torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
+        n = len(self.envs)
+        obs_t, act_t = [], []
+        logp = np.zeros((horizon, n), np.float32)
+        rew = np.zeros((horizon, n), np.float32)
+        term = np.zeros((horizon, n), bool)
+        trunc = np.zeros((horizon, n), bool)
+        final_obs, final_index, episodes = [], [], []
+        for t in range(horizon):
+            batch = self._batch(self.obs, structured)
+            actions, lp = policy.act(batch, generator=gen)
+            if not structured and not np.isfinite(actions).all():
+                raise FloatingPointError(
+                    f"policy produced non-finite actions (iteration {iteration}, step {t}): training diverged"
+                )
+            obs_t.append(batch)
+            act_t.append(list(actions) if structured else actions)
+            logp[t] = lp
+            for i, env in enumerate(self.envs):
+                a = actions[i]
+                if self.bounds[i] is not None:
+                    a = np.clip(a, *self.bounds[i])
+                nxt, r, te, tr, info = env.step(a)
+                ep = self._ep[i]
+                unstable = bool(info.get(self.unstable_key, False)) if isinstance(info, dict) else False
+                finite = np.isfinite(r) and all_finite(nxt)
+                if unstable or not finite:
+                    ep["sim_unstable" if unstable else "nan_guard"] = 1.0
+                    r = r if np.isfinite(r) else 0.0
+                    te, tr = True, False
+                rew[t, i], term[t, i], trunc[t, i] = r, te, tr
+                ep["return"] += float(r)
+                ep["length"] += 1.0
+                if isinstance(info, dict):
+                    for key, v in info.items():
+                        if key.startswith(self.mean_info_prefixes) and isinstance(v, float | int | np.number):
+                            ep[key] = ep.get(key, 0.0) + float(v)
+                if te or tr:
+                    if tr and not te:
+                        final_obs.append(nxt)
+                        final_index.append((t, i))
+                    episodes.append(self._finish(ep))
+                    nxt = self._reset(i, None)
+                self.obs[i] = nxt
+        if structured:
+            obs, acts, last, fin = obs_t, act_t, list(self.obs), final_obs
+        else:
+            obs, acts, last = tree_stack(obs_t), tree_stack(act_t), tree_stack(self.obs)
+            fin = tree_stack(final_obs) if final_obs else tree_stack(self.obs)[:0]
+        return Rollout(
+            obs=obs,
+            actions=acts,
+            log_probs=logp,
+            rewards=rew,
+            terminated=term,
+            truncated=trunc,
+            last_obs=last,
+            final_obs=fin,
+            final_index=np.asarray(final_index, np.int64).reshape(-1, 2),
+            episodes=episodes,
+        )
+
+    def _finish(self, ep: dict[str, float]) -> dict[str, float]:
+        length = max(ep["length"], 1.0)
+        out = {"return": ep["return"], "length": ep["length"]}
+        for key, v in ep.items():
+            if key.startswith(self.mean_info_prefixes):
+                out[key] = v / length
+        out["sim_unstable"] = ep.get("sim_unstable", 0.0)
+        out["nan_guard"] = ep.get("nan_guard", 0.0)
+        return out
+
+    def close(self) -> None:
+        for env in self.envs:
+            close = getattr(env, "close", None)
+            if close is not None:
+                close()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Samplers
+# ---------------------------------------------------------------------------------------------------------
+class SerialSampler:
+    """All envs in this process, stepped with the trainer's own policy object."""
+
+    def __init__(self, env_fn: EnvFn, num_envs: int = 1, seed: int = 0, **runner_kwargs: Any):
+        self.runner = EnvRunner(env_fn, num_envs, seed, 0, **runner_kwargs)
+        self.num_envs = num_envs
+
+    def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
+        return self.runner.collect(policy, iteration, horizon)
+
+    def close(self) -> None:
+        self.runner.close()
+
+
+def state_to_numpy(state: dict[str, Any]) -> dict[str, Any]:
+    """A state_dict with tensors as numpy arrays (cheap, fd-free pickling between processes)."""
+    return {k: v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else v for k, v in state.items()}
+
+
+def state_from_numpy(state: dict[str, Any]) -> dict[str, Any]:
+    return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for k, v in state.items()}
+
+
+def _worker_main(
+    conn: Any,
+    env_fn: EnvFn,
+    policy_blob: bytes,
+    worker_id: int,
+    num_envs: int,
+    seed: int,
+    runner_kwargs: dict[str, Any],
+) -> None:
+    torch.set_num_threads(1)
+    try:
+        policy = pickle.loads(policy_blob)
+        runner = EnvRunner(env_fn, num_envs, seed, worker_id, **runner_kwargs)
+        conn.send(("ready", None))
+    except Exception:
+        conn.send(("error", traceback.format_exc()))
+        return
+    while True:
+        try:
+            cmd, payload = conn.recv()
+        except (EOFError, KeyboardInterrupt):
+            break
+        if cmd == "close":
+            runner.close()
+            break
+        try:
+            state, iteration, horizon = payload
+            policy.load_state_dict(state_from_numpy(state))
+            conn.send(("ok", runner.collect(policy, iteration, horizon)))
+        except Exception:
+            conn.send(("error", traceback.format_exc()))
+
+
+def default_num_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return os.cpu_count() or 1
+
+
+class ParallelSampler:
+    """``num_workers`` processes, each with ``envs_per_worker`` envs and its own copy of the policy.
+
+    ``policy`` is pickled once to start the workers (its class must be importable in a child process with
+    ``spawn``); afterwards only ``state_dict`` is sent, once per ``collect``. ``start_method``: 'fork'
+    (default; workers start in well under a second, measured ~10 s faster than 'spawn' on 2 loaded cores;
+    workers use 1 torch thread, so the parent's OpenMP pool is never re-entered) or 'spawn' / 'forkserver'
+    (use these if the parent holds GL contexts or other fork-unsafe state).
+    """
+
+    def __init__(
+        self,
+        env_fn: EnvFn,
+        policy: Policy,
+        num_workers: int,
+        envs_per_worker: int = 1,
+        seed: int = 0,
+        start_method: str = "fork",
+        **runner_kwargs: Any,
+    ):
+        self.num_envs = num_workers * envs_per_worker
+        self.structured = bool(getattr(policy, "structured", False))
+        ctx = mp.get_context(start_method)
+        blob = pickle.dumps(policy)
+        self.conns, self.procs = [], []
+        for w in range(num_workers):
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(
+                target=_worker_main,
+                args=(child, env_fn, blob, w, envs_per_worker, seed, runner_kwargs),
+                daemon=True,
+            )
+            proc.start()
+            child.close()
+            self.conns.append(parent)
+            self.procs.append(proc)
+        for w, conn in enumerate(self.conns):
+            self._recv(conn, w)
+
+    def _recv(self, conn: Any, w: int) -> Any:
+        try:
+            status, payload = conn.recv()
+        except EOFError as exc:
+            self.close()
+            raise RuntimeError(f"rollout worker {w} died (exit code {self.procs[w].exitcode})") from exc
+        if status == "error":
+            self.close()
+            raise RuntimeError(f"rollout worker {w} failed:\n{payload}")
+        return payload
+
+    def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
+        state = state_to_numpy(policy.state_dict())
+        for conn in self.conns:
+            conn.send(("collect", (state, iteration, horizon)))
+        parts = [self._recv(conn, w) for w, conn in enumerate(self.conns)]
+        return concat_rollouts(parts, self.structured)
+
+    def close(self) -> None:
+        for conn in self.conns:
+            try:
+                conn.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for proc in self.procs:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.terminate()
+        self.conns, self.procs = [], []
+
+    def __del__(self) -> None:  # best effort; trainers call close()
+        if getattr(self, "procs", None):
+            self.close()
