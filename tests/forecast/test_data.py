@@ -68,7 +68,7 @@ def test_nan_is_a_clear_error(tmp_path):
     seq = _seq(80)
     seq[12, 3, 1] = np.nan
     path = _write_npz(tmp_path / "nan.npz", {"Validate/S2": {"Box 1 chunk0": seq}})
-    with pytest.raises(MalformedFileError, match="NaN/inf.*frame 12"):
+    with pytest.raises(MalformedFileError, match=r"NaN/inf.*frame 12"):
         load_humaneva(path)
 
 

@@ -70,9 +70,7 @@ def test_greedy_dpp_map_matches_brute_force_greedy():
     chosen, cur = [], 0.0
     while True:
         gains = {
-            i: np.log(np.linalg.det(kernel[np.ix_([*chosen, i], [*chosen, i])]))
-            for i in range(6)
-            if i not in chosen
+            i: np.log(np.linalg.det(kernel[np.ix_([*chosen, i], [*chosen, i])])) for i in range(6) if i not in chosen
         }
         if not gains:
             break
@@ -117,9 +115,7 @@ def test_dlow_kl_matches_closed_form_and_torch():
     a = torch.randn(2, 3, 4)
     b = torch.randn(2, 3, 4)
     ref = (
-        torch.distributions.kl_divergence(
-            torch.distributions.Normal(b, a.abs()), torch.distributions.Normal(0.0, 1.0)
-        )
+        torch.distributions.kl_divergence(torch.distributions.Normal(b, a.abs()), torch.distributions.Normal(0.0, 1.0))
         .sum(-1)
         .mean()
     )

@@ -43,9 +43,7 @@ CMU_JOINTS = (
 TEST_EVERY = 5
 
 
-def subset_parents(
-    names: list[str], parents: list[int], keep: list[str]
-) -> tuple[list[int], tuple[int, ...]]:
+def subset_parents(names: list[str], parents: list[int], keep: list[str]) -> tuple[list[int], tuple[int, ...]]:
     """Indices of ``keep`` in the rig and their parents inside the subset (nearest kept ancestor, root -1)."""
     pos = {n: i for i, n in enumerate(names)}
     missing = [k for k in keep if k not in pos]
@@ -72,9 +70,7 @@ def clip_joints(path: Path) -> tuple[np.ndarray, tuple[int, ...]]:
 
     motion = load_motion(path)
     try:
-        idx, parents = subset_parents(
-            list(motion.joint_names), list(motion.parents), [r for _, r in CMU_JOINTS]
-        )
+        idx, parents = subset_parents(list(motion.joint_names), list(motion.parents), [r for _, r in CMU_JOINTS])
     except KeyError as exc:
         raise MalformedFileError(path, f"not a CC_Base rig: {exc}") from exc
     if abs(motion.fps - CMU_FPS) > 1e-6:

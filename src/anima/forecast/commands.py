@@ -1,12 +1,14 @@
 """``anima forecast train | eval | sample``: the CLI group of the forecasting models.
 
 Only parsing lives here; torch and the models are imported inside the command functions.
+``python3 -m anima.forecast.commands ACTION ...`` runs the same group without the ``anima`` dispatcher.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -155,3 +157,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--layout", choices=("grid", "overlay"), default="grid")
     p.add_argument("--show", type=int, default=10, help="futures drawn (grid cells / overlaid)")
     p.set_defaults(func=_sample)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``anima forecast ...`` on its own (``argv`` without the leading ``forecast``), same error handling."""
+    from anima.errors import CheckpointError, ConfigError, MalformedFileError
+
+    parser = argparse.ArgumentParser(prog="python3 -m anima.forecast.commands")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["forecast", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args) or 0)
+    except (MalformedFileError, ConfigError, CheckpointError, FileNotFoundError) as exc:
+        print(f"anima forecast: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

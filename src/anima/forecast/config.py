@@ -37,6 +37,7 @@ class TrainConfig:
     lr_const_frac: float = _f(0.2, "fraction of epochs at constant lr before a linear decay to 0")
     nz: int = _f(128, "CVAE latent size n_z")
     hidden: int = _f(128, "GRU hidden size")
+    sampler_mlp: int = _f(32, "width of the DSF/DLow layer feeding the K*n_z heads (keeps checkpoints small)")
     beta_vae: float = _f(0.01, "CVAE KL weight (0.01 HumanEva-I)")
     lambda_v: float = _f(1000.0, "CVAE continuity weight on the first predicted pose")
     num_samples: int = _f(50, "K (DLow maps) or N (DSF budget)")
@@ -55,7 +56,7 @@ class TrainConfig:
             raise ConfigError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)}")
         if self.dataset not in DATASETS:
             raise ConfigError(f"unknown dataset {self.dataset!r}; valid: {', '.join(DATASETS)}")
-        for name in ("windows_per_epoch", "nz", "hidden", "threads"):
+        for name in ("windows_per_epoch", "nz", "hidden", "sampler_mlp", "threads"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1")
         if self.num_samples < 2:

@@ -97,9 +97,7 @@ class MotionCVAE(nn.Module):
         feat = self.post_mlp(torch.cat([h_x, h_y[-1]], dim=1))
         return self.post_mu(feat), self.post_logvar(feat)
 
-    def decode(
-        self, h_x: torch.Tensor, z: torch.Tensor, last_pose: torch.Tensor, t_pred: int
-    ) -> torch.Tensor:
+    def decode(self, h_x: torch.Tensor, z: torch.Tensor, last_pose: torch.Tensor, t_pred: int) -> torch.Tensor:
         """Roll the decoder out for ``t_pred`` steps.
 
         Args:
@@ -130,9 +128,7 @@ class MotionCVAE(nn.Module):
             out.append(y)
         return torch.stack(out, dim=1)
 
-    def forward(
-        self, past: torch.Tensor, future: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, past: torch.Tensor, future: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Reconstruct ``future`` through the posterior (reparameterized).
 
         Returns:
@@ -159,9 +155,7 @@ class MotionCVAE(nn.Module):
         return x.reshape(b, k, t_pred, -1)
 
     @torch.no_grad()
-    def sample(
-        self, past: torch.Tensor, k: int, t_pred: int, generator: torch.Generator | None = None
-    ) -> torch.Tensor:
+    def sample(self, past: torch.Tensor, k: int, t_pred: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``K`` futures per context with ``z ~ N(0, I)`` (random prior sampling): ``[B, K, t_pred, V]``."""
         z = torch.randn(past.shape[0], k, self.nz, generator=generator, dtype=past.dtype, device=past.device)
         return self.decode_many(past, z, t_pred)

@@ -132,16 +132,10 @@ class MotionData:
 def windows(seq: np.ndarray, length: int, stride: int) -> np.ndarray:
     """``[n, length, V]`` windows of ``seq [T, V]`` starting at 0, stride, 2 stride, ... (full windows only)."""
     starts = range(0, len(seq) - length + 1, stride)
-    return (
-        np.stack([seq[s : s + length] for s in starts])
-        if len(starts)
-        else np.zeros((0, length, seq.shape[1]))
-    )
+    return np.stack([seq[s : s + length] for s in starts]) if len(starts) else np.zeros((0, length, seq.shape[1]))
 
 
-def build_motion_data(
-    spec: DatasetSpec, train: dict[str, np.ndarray], test: dict[str, np.ndarray]
-) -> MotionData:
+def build_motion_data(spec: DatasetSpec, train: dict[str, np.ndarray], test: dict[str, np.ndarray]) -> MotionData:
     """Pose-vector sequences (``name -> [T, V]``) -> :class:`MotionData` with the protocol's test windows.
 
     Sequences shorter than ``spec.t_total`` are dropped; test windows start every ``spec.t_his`` frames.
@@ -155,9 +149,7 @@ def build_motion_data(
         w = windows(seq, t, spec.t_his)
         wins.append(w)
         names += [f"{name} @{i * spec.t_his}" for i in range(len(w))]
-    test_windows = (
-        np.concatenate(wins).astype(np.float32) if wins else np.zeros((0, t, spec.pose_dim), np.float32)
-    )
+    test_windows = np.concatenate(wins).astype(np.float32) if wins else np.zeros((0, t, spec.pose_dim), np.float32)
     return MotionData(spec, train_seqs, test_windows, names)
 
 
@@ -180,9 +172,7 @@ def load_humaneva(path: str | Path | None = None) -> MotionData:
     train: dict[str, np.ndarray] = {}
     test: dict[str, np.ndarray] = {}
     for subject in sorted(raw):
-        part = (
-            "train" if subject.startswith("Train/") else "test" if subject.startswith("Validate/") else None
-        )
+        part = "train" if subject.startswith("Train/") else "test" if subject.startswith("Validate/") else None
         if part is None:
             continue
         for take in raw[subject]:  # insertion order of the file

@@ -51,11 +51,14 @@ def cvae_loss(
 def pairwise_sq_dist(x: torch.Tensor) -> torch.Tensor:
     """``[B, K, ...]`` -> ``[B, K, K]`` squared L2 distances between the flattened samples.
 
-    Computed from differences (not the Gram trick) so the diagonal is exactly 0 and gradients are exact.
+    Gram form ``|x_i|^2 + |x_j|^2 - 2 x_i.x_j`` (memory ``B K^2``, not ``B K^2 T V`` as with explicit
+    differences), clamped at 0, with the diagonal set to exactly 0 (so no gradient flows through it).
     """
     flat = x.reshape(x.shape[0], x.shape[1], -1)
-    diff = flat[:, :, None, :] - flat[:, None, :, :]
-    return diff.pow(2).sum(-1)
+    sq = flat.pow(2).sum(-1)
+    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * flat @ flat.transpose(1, 2)
+    eye = torch.eye(x.shape[1], dtype=torch.bool, device=x.device)
+    return d2.clamp(min=0.0).masked_fill(eye, 0.0)
 
 
 # ---------------------------------------------------------------- DLow (thesis ch. 9, digest 9.1 items 4-5)
@@ -124,9 +127,7 @@ def dpp_quality(z: torch.Tensor, radius: float, omega: float = 1.0) -> torch.Ten
     return omega * torch.exp(-torch.clamp(sq - radius**2, min=0.0))
 
 
-def dpp_kernel(
-    x: torch.Tensor, z: torch.Tensor, scale: float, radius: float, omega: float = 1.0
-) -> torch.Tensor:
+def dpp_kernel(x: torch.Tensor, z: torch.Tensor, scale: float, radius: float, omega: float = 1.0) -> torch.Tensor:
     """The DPP L-ensemble ``L = Diag(r) S Diag(r)`` with ``S_ij = exp(-k d^2(x_i, x_j))``, in float64.
 
     float64 because ``(L + I)^{-1}`` and the log-determinants of near-duplicate sets lose precision in float32.

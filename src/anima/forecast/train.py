@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from anima.atomic import atomic_write_text
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_to_dict
 from anima.errors import ConfigError
@@ -59,7 +60,7 @@ def default_cvae_path(dataset: str) -> Path:
 
 def lr_at(cfg: TrainConfig, epoch: int) -> float:
     """Constant for ``lr_const_frac * epochs`` epochs, then linear decay reaching 0 after the last epoch."""
-    const = int(round(cfg.lr_const_frac * cfg.epochs))
+    const = round(cfg.lr_const_frac * cfg.epochs)
     if epoch < const:
         return cfg.lr
     return cfg.lr * (cfg.epochs - epoch) / max(1, cfg.epochs - const)
@@ -99,9 +100,11 @@ class _Task:
             p.requires_grad_(False)
         nz = self.cvae.nz
         if cfg.model == "dlow":
-            self.net = DLowQNet(DLowArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden), cfg.seed)
+            self.net = DLowQNet(
+                DLowArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, cfg.sampler_mlp), cfg.seed
+            )
         else:
-            self.net = DSFNet(DSFArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden), cfg.seed)
+            self.net = DSFNet(DSFArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, cfg.sampler_mlp), cfg.seed)
             self.extra = {"radius": quality_radius(nz, cfg.dpp_rho), "dpp_scale": cfg.dpp_scale}
 
     def loss(self, batch: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
@@ -175,7 +178,7 @@ def train(
         epoch, seconds, last = state["epoch"], state["train_seconds"], state.get("last", {})
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2))
+        atomic_write_text(out_dir / "config.json", json.dumps(config_to_dict(cfg), indent=2))
     steps = max(1, cfg.windows_per_epoch // cfg.batch_size)
     task.net.train()
     while epoch < cfg.epochs:

@@ -65,16 +65,12 @@ def render_frames(
     colors = plt.cm.tab10(np.arange(len(futures)) % 10)
     lines = []
     if layout == "grid":
-        targets = [(axes.flat[0], None, "black")] + [
-            (axes.flat[i + 1], i, colors[i]) for i in range(len(futures))
-        ]
+        targets = [(axes.flat[0], None, "black")] + [(axes.flat[i + 1], i, colors[i]) for i in range(len(futures))]
         axes.flat[0].set_title("ground truth", fontsize=8)
         for i in range(len(futures)):
             axes.flat[i + 1].set_title(f"sample {i + 1}", fontsize=8)
     else:
-        targets = [(axes.flat[0], i, colors[i]) for i in range(len(futures))] + [
-            (axes.flat[0], None, "black")
-        ]
+        targets = [(axes.flat[0], i, colors[i]) for i in range(len(futures))] + [(axes.flat[0], None, "black")]
     for ax, idx, color in targets:
         segs = [
             ax.plot([], [], color=color, lw=1.5, alpha=1.0 if idx is None or layout == "grid" else 0.6)[0]

@@ -98,8 +98,7 @@ def _as_gt_set(gts: np.ndarray, like: np.ndarray) -> np.ndarray:
     gts = np.asarray(gts, dtype=np.float64)
     if gts.ndim != 3 or gts.shape[1:] != like.shape[1:] or gts.shape[0] < 1:
         raise ValueError(
-            f"multimodal ground truth must be [M>=1, T, V] with [T, V] = {like.shape[1:]}, "
-            f"got shape {gts.shape}"
+            f"multimodal ground truth must be [M>=1, T, V] with [T, V] = {like.shape[1:]}, got shape {gts.shape}"
         )
     if not np.all(np.isfinite(gts)):
         raise ValueError("multimodal ground truth contains NaN or inf")

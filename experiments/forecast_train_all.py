@@ -1,0 +1,128 @@
+"""Train CVAE -> DLow -> DSF on HumanEva-I, then on CMU, each stage within a wall-clock budget; resumable.
+
+    OMP_NUM_THREADS=1 nohup python3 experiments/forecast_train_all.py > runs/forecast/train_all.log 2>&1 &
+
+Each stage trains into ``runs/forecast/<dataset>_<model>`` (DSF and DLow over that dataset's CVAE run).
+Before a fresh stage, a few optimization steps are timed and the epoch count is set so the stage fits its
+budget (the learning-rate schedule then ends where the stage ends); ``max_minutes`` (1.3 x the budget) is a
+safety stop when the machine gets slower. Killed and restarted, the script resumes the unfinished stage from
+its last epoch checkpoint and skips finished ones. After each stage the small shipped checkpoint
+(float16, no optimizer state) is written to ``src/anima/assets/pretrained/forecast/<dataset>_<model>.pt``.
+
+``--only humaneva`` / ``--only cmu`` restricts the datasets; ``--scale 0.5`` halves every budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.config import config_from_dict
+from anima.forecast.config import TrainConfig
+from anima.forecast.data import load_dataset
+from anima.forecast.models import shipped_payload
+from anima.forecast.train import _Task, train
+from anima.paths import PRETRAINED
+
+RUNS = Path("runs/forecast")
+# (dataset, model, budget minutes, config overrides)
+STAGES = [
+    ("humaneva", "cvae", 12.0, {}),
+    ("humaneva", "dlow", 12.0, {}),
+    ("humaneva", "dsf", 8.0, {}),
+    ("cmu", "cvae", 8.0, {}),
+    ("cmu", "dlow", 7.0, {}),
+    ("cmu", "dsf", 5.0, {}),
+]
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def seconds_per_epoch(cfg: TrainConfig, data) -> float:
+    """Time a few optimization steps of ``cfg`` (after one warm-up step) -> seconds per epoch."""
+    task = _Task(cfg, data)
+    opt = torch.optim.Adam([p for p in task.net.parameters() if p.requires_grad], lr=cfg.lr)
+    rng = np.random.default_rng(123)
+    times = []
+    for _ in range(4):
+        start = time.perf_counter()
+        loss, _ = task.loss(torch.from_numpy(data.sample_train(cfg.batch_size, rng)))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - start)
+    steps = max(1, cfg.windows_per_epoch // cfg.batch_size)
+    return steps * float(np.median(times[1:]))
+
+
+def run_stage(dataset: str, model: str, budget: float, overrides: dict, data) -> Path:
+    out = RUNS / f"{dataset}_{model}"
+    ckpt = out / "checkpoint.pt"
+    base = {"dataset": dataset, "model": model, **overrides}
+    if model != "cvae":
+        base["cvae"] = str(RUNS / f"{dataset}_cvae" / "checkpoint.pt")
+    resume = ckpt.is_file() and (out / "config.json").is_file()
+    if resume:
+        cfg = config_from_dict(TrainConfig, json.loads((out / "config.json").read_text()))
+        state = load_checkpoint(ckpt)
+        if state["epoch"] >= cfg.epochs:
+            log(f"{dataset} {model}: finished earlier ({state['epoch']} epochs, {state['train_seconds']:.0f} s)")
+            return out
+        log(f"{dataset} {model}: resuming at epoch {state['epoch']}/{cfg.epochs}")
+    else:
+        cfg = config_from_dict(TrainConfig, base).resolved()
+        per_epoch = seconds_per_epoch(cfg, data)
+        epochs = max(2, int(60 * budget / (1.1 * per_epoch)))
+        cfg = dataclasses.replace(cfg, epochs=epochs, max_minutes=1.3 * budget)
+        log(f"{dataset} {model}: {per_epoch:.2f} s/epoch measured -> {epochs} epochs for {budget} min")
+
+    def progress(rec: dict) -> None:
+        if rec["epoch"] % 10 == 0 or rec["epoch"] == cfg.epochs or model != "cvae":
+            terms = " ".join(f"{k}={v:.4g}" for k, v in rec.items() if k not in ("epoch", "train_seconds", "lr"))
+            log(f"  {dataset} {model} epoch {rec['epoch']}/{cfg.epochs} [{rec['train_seconds']:.0f} s] {terms}")
+
+    result = train(cfg, out, resume=resume, progress=progress, data=data)
+    log(f"{dataset} {model}: {result.epochs_done} epochs, {result.train_seconds:.1f} s of training")
+    return out
+
+
+def ship(run: Path, dataset: str, model: str) -> Path:
+    payload = load_checkpoint(run / "checkpoint.pt")
+    small = shipped_payload(payload)
+    small["cvae_source"] = f"{dataset}_cvae.pt" if model != "cvae" else None
+    dest = PRETRAINED / "forecast" / f"{dataset}_{model}.pt"
+    save_checkpoint(dest, small)
+    log(f"shipped {dest} ({dest.stat().st_size / 1e6:.2f} MB)")
+    return dest
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("humaneva", "cmu"), default=None)
+    parser.add_argument("--scale", type=float, default=1.0, help="multiply every stage budget")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    RUNS.mkdir(parents=True, exist_ok=True)
+    cache: dict[str, object] = {}
+    for dataset, model, budget, overrides in STAGES:
+        if args.only and dataset != args.only:
+            continue
+        if dataset not in cache:
+            cache[dataset] = load_dataset(dataset)
+        run = run_stage(dataset, model, budget * args.scale, overrides, cache[dataset])
+        ship(run, dataset, model)
+    log("all stages done")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
