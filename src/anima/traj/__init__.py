@@ -1,0 +1,1 @@
+"""AgentFormer: multi-agent stochastic trajectory forecasting on ETH/UCY (thesis ch. 10)."""
