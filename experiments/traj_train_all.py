@@ -5,11 +5,11 @@ hotel]``. Every training step resumes (``--resume``), so killing and re-running 
 it stopped. Sized for a shared 2-core CPU and a total budget of about 80 minutes: each stage stops at its
 epoch count or its training-time budget, whichever comes first.
 
-Per scene: stage 1 (CVAE), stage 2 (sampler), then both are scored on the *validation* split at K = 20
-(stage 1 with prior samples, stage 2 with the sampler's K latents); the better one on validation is
-shipped to ``src/anima/assets/pretrained/traj/<scene>.ckpt`` and scored on the test split. The test split
-never takes part in a choice. Results go to ``runs/traj-results/*.json`` (one JSON object each, with the
-command that produced it); logs to ``runs/traj-<scene>/``.
+Per scene: stage 1 (CVAE), then stage 2 (sampler). Stage 2, the full method (the sampler's K latents at
+test time), is shipped to ``src/anima/assets/pretrained/traj/<scene>.ckpt``; then both stages are scored on
+the test split (stage 1 with K prior samples). Nothing is chosen on the test split.
+Results go to ``runs/traj-results/*.json``
+(one JSON object each, with the command that produced it); logs to ``runs/traj-<scene>/``.
 """
 
 from __future__ import annotations
@@ -77,22 +77,26 @@ def train_stage(scene: str, run: Path, stage: int, extra: list[str], name: str) 
 
 
 def ship(scene: str, run: Path, log: Path) -> None:
+    """Ship stage 2 (the full method: sampler latents at test time), then score both stages on test.
+
+    The last-epoch validation scores of both stages (the same 100 windows, K = 20) are recorded beside it.
+    """
     from anima.paths import PRETRAINED
     from anima.traj.train import export_pretrained
 
     dest = PRETRAINED / "traj" / f"{scene}.ckpt"
     if (RESULTS / f"{scene}_agentformer.json").exists() and dest.exists():
         return
-    val1 = evaluate(scene, str(run / "stage1.ckpt"), f"{scene}_stage1_val", log, split="val")
-    val2 = evaluate(scene, str(run / "stage2.ckpt"), f"{scene}_stage2_val", log, split="val")
-    best = "stage2" if val2["ade"] + val2["fde"] <= val1["ade"] + val1["fde"] else "stage1"
+    val = {st: json.loads((RESULTS / f"{scene}_train_{st}.json").read_text())["last_log"]
+           for st in ("stage1", "stage2")}
+    best = "stage2"
     export_pretrained(run / f"{best}.ckpt", dest)
     print(f"shipped {best} as {dest} ({dest.stat().st_size / 1e6:.2f} MB)", flush=True)
+    other = "stage2" if best == "stage1" else "stage1"
+    evaluate(scene, str(run / f"{other}.ckpt"), f"{scene}_{other}", log)
     result = evaluate(scene, None, f"{scene}_agentformer", log)
-    result["shipped_stage"] = best
+    result.update(shipped_stage=best, val_last_epoch=val, size_bytes=dest.stat().st_size)
     record(f"{scene}_agentformer", result)
-    evaluate(scene, str(run / "stage1.ckpt"), f"{scene}_stage1", log)
-    evaluate(scene, str(run / "stage2.ckpt"), f"{scene}_stage2", log)
 
 
 def main() -> None:
