@@ -43,6 +43,7 @@ from anima.rl.rollout import (
     Rollout,
     SerialSampler,
     default_num_workers,
+    make_envs,
     take,
     tree_reshape_tn,
 )
@@ -417,7 +418,7 @@ def default_policy_kwargs(cfg: PPOConfig) -> dict[str, Any]:
 
 
 def _space_dims(env_fn: Callable[[], Any]) -> tuple[int, int]:
-    env = env_fn()
+    env = make_envs(env_fn, 1)
     try:
         obs_dim = int(np.prod(env.observation_space.shape))
         act_dim = int(np.prod(env.action_space.shape))

@@ -173,6 +173,70 @@ def concat_rollouts(parts: Sequence[Rollout], structured: bool) -> Rollout:
 # ---------------------------------------------------------------------------------------------------------
 # One set of envs stepping one policy (used in-process and inside each worker process)
 # ---------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BatchedEnvFn:
+    """Marks an env factory that builds ``num_envs`` envs as one batched object (``factory(num_envs)``),
+    for envs that compute observations and rewards with array operations over all their worlds.
+
+    A batched env has ``num_envs``, ``observation_space`` / ``action_space`` (of one env),
+    ``reset_one(i, seed) -> obs_i`` and ``step_batch(actions[N]) -> (obs[N], rewards[N], terminated[N],
+    truncated[N], infos)`` where ``infos`` maps keys to arrays ``[N]``. It never resets itself; the runner
+    calls ``reset_one`` for finished envs (after keeping a truncated env's final observation).
+    """
+
+    factory: Callable[[int], Any]
+
+    def __call__(self, num_envs: int = 1) -> Any:
+        return self.factory(num_envs)
+
+
+class EnvList:
+    """Independent gymnasium envs presented as one batched env (see :class:`BatchedEnvFn`)."""
+
+    def __init__(self, envs: list[Any]):
+        self.envs = envs
+        self.num_envs = len(envs)
+        self.observation_space = getattr(envs[0], "observation_space", None)
+        self.action_space = getattr(envs[0], "action_space", None)
+
+    def reset_one(self, i: int, seed: int | None) -> Any:
+        return self.envs[i].reset(seed=seed)[0]
+
+    def step_batch(self, actions: Any) -> tuple[list[Any], np.ndarray, np.ndarray, np.ndarray, dict]:
+        n = self.num_envs
+        obs, rew = [], np.zeros(n)
+        term, trunc = np.zeros(n, bool), np.zeros(n, bool)
+        infos: dict[str, np.ndarray] = {}
+        for i, env in enumerate(self.envs):
+            o, rew[i], term[i], trunc[i], info = env.step(actions[i])
+            obs.append(o)
+            for key, v in (info.items() if isinstance(info, dict) else ()):
+                if isinstance(v, bool | float | int | np.number):
+                    infos.setdefault(key, np.full(n, np.nan))[i] = float(v)
+        return obs, rew, term, trunc, infos
+
+    def close(self) -> None:
+        for env in self.envs:
+            close = getattr(env, "close", None)
+            if close is not None:
+                close()
+
+
+def make_envs(env_fn: EnvFn, num_envs: int) -> Any:
+    """``num_envs`` envs from ``env_fn`` as one batched env."""
+    if isinstance(env_fn, BatchedEnvFn):
+        return env_fn(num_envs)
+    return EnvList([env_fn() for _ in range(num_envs)])
+
+
+def _action_bounds(space: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    low, high = getattr(space, "low", None), getattr(space, "high", None)
+    if low is None or high is None:
+        return None
+    low, high = np.asarray(low, np.float32), np.asarray(high, np.float32)
+    return (low, high) if np.isfinite(low).all() and np.isfinite(high).all() else None
+
+
 class EnvRunner:
     """``num_envs`` envs from ``env_fn``, stepped together; keeps per-episode statistics."""
 
@@ -187,37 +251,38 @@ class EnvRunner:
         unstable_key: str = "sim_unstable",
         mean_info_prefixes: tuple[str, ...] = ("reward/",),
     ):
-        self.envs = [env_fn() for _ in range(num_envs)]
+        self.env = make_envs(env_fn, num_envs)
+        self.num_envs = num_envs
         self.seed, self.worker_id = int(seed), int(worker_id)
         self.reset_every_iteration = reset_every_iteration
         self.unstable_key = unstable_key
         self.mean_info_prefixes = tuple(mean_info_prefixes)
-        self.bounds = [self._bounds(env) if clip_actions else None for env in self.envs]
-        self.obs: list[Any] | None = None
-        self._ep: list[dict[str, float]] = []
+        self.bounds = _action_bounds(self.env.action_space) if clip_actions else None
+        self.obs: Any = None
+        self._new_stats()
 
-    @staticmethod
-    def _bounds(env: Any) -> tuple[np.ndarray, np.ndarray] | None:
-        space = getattr(env, "action_space", None)
-        low, high = getattr(space, "low", None), getattr(space, "high", None)
-        if low is None or high is None:
-            return None
-        low, high = np.asarray(low, np.float32), np.asarray(high, np.float32)
-        return (low, high) if np.isfinite(low).all() and np.isfinite(high).all() else None
+    def _new_stats(self) -> None:
+        n = self.num_envs
+        self._ret, self._len = np.zeros(n), np.zeros(n)
+        self._flags = {"sim_unstable": np.zeros(n), "nan_guard": np.zeros(n)}
+        self._sums: dict[str, np.ndarray] = {}
 
     def _reset(self, i: int, seed: int | None) -> Any:
-        obs, _ = self.envs[i].reset(seed=seed)
-        self._ep[i] = {"return": 0.0, "length": 0.0}
-        return obs
+        self._ret[i] = self._len[i] = 0.0
+        for arr in (*self._flags.values(), *self._sums.values()):
+            arr[i] = 0.0
+        return self.env.reset_one(i, seed)
 
     def _reset_all(self, iteration: int) -> None:
-        self._ep = [{} for _ in self.envs]
-        self.obs = [
-            self._reset(i, _seed_int(self.seed, iteration, self.worker_id, i)) for i in range(len(self.envs))
-        ]
+        self._new_stats()
+        first = [self._reset(i, _seed_int(self.seed, iteration, self.worker_id, i)) for i in range(self.num_envs)]
+        self.obs = first if isinstance(self.env, EnvList) else np.stack(first)
 
-    def _batch(self, items: list[Any], structured: bool) -> Any:
-        return list(items) if structured else tree_stack(items)
+    @staticmethod
+    def _batch(obs: Any, structured: bool) -> Any:
+        if isinstance(obs, list):
+            return list(obs) if structured else tree_stack(obs)
+        return np.array(obs, dtype=np.float32)
 
     def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
         """Run ``horizon`` steps in every env with ``policy`` and return them as a :class:`Rollout`."""
@@ -225,7 +290,7 @@ class EnvRunner:
         if self.obs is None or self.reset_every_iteration:
             self._reset_all(iteration)
         gen = torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
-        n = len(self.envs)
+        n = self.num_envs
         obs_t, act_t = [], []
         logp = np.zeros((horizon, n), np.float32)
         rew = np.zeros((horizon, n), np.float32)
@@ -242,37 +307,37 @@ class EnvRunner:
             obs_t.append(batch)
             act_t.append(list(actions) if structured else actions)
             logp[t] = lp
-            for i, env in enumerate(self.envs):
-                a = actions[i]
-                if self.bounds[i] is not None:
-                    a = np.clip(a, *self.bounds[i])
-                nxt, r, te, tr, info = env.step(a)
-                ep = self._ep[i]
-                unstable = bool(info.get(self.unstable_key, False)) if isinstance(info, dict) else False
-                finite = np.isfinite(r) and all_finite(nxt)
-                if unstable or not finite:
-                    ep["sim_unstable" if unstable else "nan_guard"] = 1.0
-                    r = r if np.isfinite(r) else 0.0
-                    te, tr = True, False
-                rew[t, i], term[t, i], trunc[t, i] = r, te, tr
-                ep["return"] += float(r)
-                ep["length"] += 1.0
-                if isinstance(info, dict):
-                    for key, v in info.items():
-                        if key.startswith(self.mean_info_prefixes) and isinstance(v, float | int | np.number):
-                            ep[key] = ep.get(key, 0.0) + float(v)
-                if te or tr:
-                    if tr and not te:
-                        final_obs.append(nxt)
-                        final_index.append((t, i))
-                    episodes.append(self._finish(ep))
-                    nxt = self._reset(i, None)
-                self.obs[i] = nxt
+            step_actions = np.clip(actions, *self.bounds) if self.bounds is not None else actions
+            nxt, r, te, tr, info = self.env.step_batch(step_actions)
+            r = np.asarray(r, np.float64)
+            te, tr = np.asarray(te, bool).copy(), np.asarray(tr, bool).copy()
+            unstable = np.nan_to_num(np.asarray(info.get(self.unstable_key, np.zeros(n)), float)) > 0
+            finite = np.isfinite(r) & np.array([all_finite(x) for x in nxt]) if isinstance(nxt, list) else (
+                np.isfinite(r) & np.isfinite(np.asarray(nxt)).reshape(n, -1).all(axis=1))
+            bad = unstable | ~finite
+            self._flags["sim_unstable"][unstable] = 1.0
+            self._flags["nan_guard"][~unstable & ~finite] = 1.0
+            r = np.where(np.isfinite(r), r, 0.0)
+            te |= bad
+            tr &= ~bad
+            rew[t], term[t], trunc[t] = r, te, tr
+            self._ret += r
+            self._len += 1.0
+            for key, v in info.items():
+                if key.startswith(self.mean_info_prefixes):
+                    self._sums.setdefault(key, np.zeros(n))[:] += np.nan_to_num(np.asarray(v, float))
+            for i in np.flatnonzero(te | tr):
+                if tr[i] and not te[i]:
+                    final_obs.append(nxt[i].copy() if isinstance(nxt, np.ndarray) else nxt[i])
+                    final_index.append((t, i))
+                episodes.append(self._finish(i))
+                nxt[i] = self._reset(i, None)
+            self.obs = nxt
         if structured:
             obs, acts, last, fin = obs_t, act_t, list(self.obs), final_obs
         else:
-            obs, acts, last = tree_stack(obs_t), tree_stack(act_t), tree_stack(self.obs)
-            fin = tree_stack(final_obs) if final_obs else tree_stack(self.obs)[:0]
+            obs, acts, last = tree_stack(obs_t), tree_stack(act_t), self._batch(self.obs, False)
+            fin = tree_stack(final_obs) if final_obs else last[:0]
         return Rollout(
             obs=obs,
             actions=acts,
@@ -286,21 +351,18 @@ class EnvRunner:
             episodes=episodes,
         )
 
-    def _finish(self, ep: dict[str, float]) -> dict[str, float]:
-        length = max(ep["length"], 1.0)
-        out = {"return": ep["return"], "length": ep["length"]}
-        for key, v in ep.items():
-            if key.startswith(self.mean_info_prefixes):
-                out[key] = v / length
-        out["sim_unstable"] = ep.get("sim_unstable", 0.0)
-        out["nan_guard"] = ep.get("nan_guard", 0.0)
+    def _finish(self, i: int) -> dict[str, float]:
+        length = max(self._len[i], 1.0)
+        out = {"return": float(self._ret[i]), "length": float(self._len[i])}
+        for key, v in self._sums.items():
+            out[key] = float(v[i] / length)
+        out.update({key: float(v[i]) for key, v in self._flags.items()})
         return out
 
     def close(self) -> None:
-        for env in self.envs:
-            close = getattr(env, "close", None)
-            if close is not None:
-                close()
+        close = getattr(self.env, "close", None)
+        if close is not None:
+            close()
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -1,0 +1,51 @@
+"""Video of a policy: the simulated humanoid beside (or overlaid on) a translucent reference."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from anima.humanoid import HumanoidConfig, build_spec, load_preset
+from anima.imitate.config import ImitateConfig
+from anima.imitate.evaluate import Episode
+from anima.sim.render import Renderer, render_frames, write_png, write_video
+
+GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
+
+
+def scene_with_ghost(cfg: ImitateConfig) -> tuple[mujoco.MjModel, int]:
+    """A render-only model: the simulated humanoid plus a translucent copy (prefix ``ref_``) for the
+    reference. Returns the model and the simulated humanoid's qpos size."""
+    skeleton = load_preset(cfg.humanoid)
+    spec = build_spec(skeleton, HumanoidConfig(actuators=False))
+    nq = spec.compile().nq
+    build_spec(skeleton, HumanoidConfig(actuators=False, rgba=GHOST_RGBA, floor=False), prefix="ref_", spec=spec)
+    return spec.compile(), nq
+
+
+def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: float = 30.0, width: int = 480,
+                   height: int = 360, side_offset: float = 0.0, png: str | Path | None = None) -> int:
+    """Write the episode as an MP4 (reference shifted ``side_offset`` meters sideways, 0 = overlaid)."""
+    model, nq = scene_with_ghost(cfg)
+    data = mujoco.MjData(model)
+
+    def set_state(t: int) -> None:
+        data.qpos[:nq] = episode.sim_qpos[t]
+        data.qpos[nq:] = episode.ref_qpos[t]
+        data.qpos[nq + 1] += side_offset
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+
+    travel = episode.ref_qpos[-1, :2] - episode.ref_qpos[0, :2]
+    azimuth = float(np.degrees(np.arctan2(travel[1], travel[0]))) + 90.0 if np.linalg.norm(travel) > 0.3 else 90.0
+    renderer = Renderer(model, width, height, azimuth=azimuth, distance=4.5)
+    try:
+        count = write_video(out, render_frames(renderer, data, range(len(episode.sim_qpos)), set_state), fps)
+        if png is not None:
+            set_state(len(episode.sim_qpos) // 2)
+            write_png(png, renderer.render(data))
+    finally:
+        renderer.close()
+    return count

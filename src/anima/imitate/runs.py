@@ -1,0 +1,78 @@
+"""Run directories and shipped pretrained policies: whatever a command calls RUN.
+
+A run directory holds ``imitate.yaml`` (its :class:`ImitateConfig`), ``checkpoint.pt`` (PPO, atomic,
+checksummed), ``progress.csv`` and ``tb/``. A shipped policy is one checkpoint file under
+``assets/pretrained/imitate/<name>.pt`` holding the policy and the config; its name works wherever a
+RUN does (``anima evaluate walk``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from anima.atomic import atomic_write_text
+from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.config import config_from_dict, config_to_dict
+from anima.errors import CheckpointError
+from anima.imitate.config import ImitateConfig
+from anima.paths import PRETRAINED
+from anima.rl import GaussianMLPPolicy
+
+SHIPPED = PRETRAINED / "imitate"
+CONFIG_FILE = "imitate.yaml"
+CHECKPOINT_FILE = "checkpoint.pt"
+EXPORT_FORMAT = "anima.imitate.policy/1"
+
+
+def shipped_names() -> list[str]:
+    return sorted(p.stem for p in SHIPPED.glob("*.pt"))
+
+
+def save_run_config(run: Path, cfg: ImitateConfig) -> None:
+    run.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run / CONFIG_FILE, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
+
+
+def read_run_config(run: Path) -> dict:
+    path = Path(run) / CONFIG_FILE
+    return yaml.safe_load(path.read_text()) if path.is_file() else {}
+
+
+def load_run(run: str | Path) -> tuple[ImitateConfig, GaussianMLPPolicy, dict]:
+    """(config, policy, training state) of a run directory, a checkpoint file or a shipped name."""
+    path = Path(run)
+    if path.is_dir():
+        ckpt = path / CHECKPOINT_FILE
+        if not ckpt.is_file():
+            raise FileNotFoundError(f"{path}: no {CHECKPOINT_FILE} (has this run saved a checkpoint yet?)")
+        payload = load_checkpoint(ckpt)
+        cfg_dict = read_run_config(path) or payload.get("extra", {}).get("imitate")
+    elif path.is_file():
+        payload = load_checkpoint(path)
+        cfg_dict = payload.get("imitate") or payload.get("extra", {}).get("imitate")
+    elif str(run) in shipped_names():
+        payload = load_checkpoint(SHIPPED / f"{run}.pt")
+        cfg_dict = payload.get("imitate")
+    else:
+        raise FileNotFoundError(f"{run}: not a run directory, checkpoint or shipped policy "
+                                f"(shipped: {', '.join(shipped_names()) or 'none'})")
+    if not cfg_dict or payload.get("policy_kwargs") is None:
+        raise CheckpointError(f"{run}: not an imitation checkpoint")
+    cfg = config_from_dict(ImitateConfig, cfg_dict)
+    policy = GaussianMLPPolicy(**payload["policy_kwargs"])
+    policy.load_state_dict(payload["policy"])
+    policy.eval()
+    return cfg, policy, payload.get("state", {})
+
+
+def export_policy(run: str | Path, out: str | Path) -> Path:
+    """A small shippable file (policy weights + normalizer + config, no optimizer) from a run."""
+    run = Path(run)
+    payload = load_checkpoint(run / CHECKPOINT_FILE)
+    cfg = read_run_config(run) or payload["extra"]["imitate"]
+    slim = {"format": EXPORT_FORMAT, "imitate": cfg, "policy": payload["policy"],
+            "policy_kwargs": payload["policy_kwargs"], "state": payload["state"]}
+    save_checkpoint(out, slim)
+    return Path(out)

@@ -1,0 +1,96 @@
+"""The imitation reward (DeepMimic-style terms, weights of the thesis code's RFC config) and the residual
+force regularizers. Each term is a pure function of errors so it can be tested on a hand example.
+
+    r = sum_i w_i r_i / sum_i w_i   over the terms below whose weight is > 0
+
+    pose        r_p  = exp(-k_pose * sum_b (c_b * angle(q_b^-1 q^_b))^2)   local body rotations, c = 0.2 feet
+    velocity    r_v  = exp(-k_vel * ||qdot_nr - qdot^_nr||^2)              joint velocities
+    end effect. r_e  = exp(-k_ee * sum_e ||p_e - p^_e||^2)                 feet, wrists, head rel. root, heading frame
+    root pose   r_rp = exp(-k_root_height (h - h^)^2 - k_root_quat angle(tilt, tilt^)^2)
+    root vel.   r_rv = exp(-k_root_lin ||v - v^||^2 - k_root_ang ||w - w^||^2)  heading frame / root frame
+    residual    r_vf = exp(-k_residual ||a~||^2)                            normalized residual action
+    contact pt. r_cp = exp(-k_contact_point sum_j ||e_j||^2)                explicit RFC only
+
+The imitation return the thesis plots excludes the regularizers: ``imitation`` normalizes the first five
+terms by their own weights.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _f(default: float, help: str) -> float:
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    w_pose: float = _f(0.5, "weight of the local body rotation term")
+    w_vel: float = _f(0.0, "weight of the joint velocity term")
+    w_ee: float = _f(0.3, "weight of the end-effector term")
+    w_root_pose: float = _f(0.05, "weight of the root height + tilt term")
+    w_root_vel: float = _f(0.1, "weight of the root velocity term")
+    w_residual: float = _f(0.05, "weight of the residual force regularizer (0 when rfc=none)")
+    w_contact_point: float = _f(0.1, "weight of the contact point regularizer (explicit RFC)")
+    k_pose: float = _f(2.0, "scale of the pose error")
+    k_vel: float = _f(0.005, "scale of the joint velocity error")
+    k_ee: float = _f(20.0, "scale of the end-effector error (m^-2)")
+    k_root_height: float = _f(300.0, "scale of the root height error (m^-2)")
+    k_root_quat: float = _f(300.0, "scale of the root tilt error (rad^-2)")
+    k_root_lin: float = _f(1.0, "scale of the root linear velocity error")
+    k_root_ang: float = _f(0.1, "scale of the root angular velocity error")
+    k_residual: float = _f(1.0, "scale of the normalized residual action (implicit 1, explicit 20)")
+    k_contact_point: float = _f(10.0, "scale of the contact point offsets (explicit RFC)")
+    foot_pose_weight: float = _f(0.2, "per-body factor c_b on foot rotation errors")
+
+
+# Every term broadcasts over leading (batch) dimensions and returns an array of rewards in (0, 1].
+def pose_reward(angle_err: np.ndarray, body_weight: np.ndarray, k: float) -> np.ndarray:
+    """``angle_err`` [..., B] rotation angles (rad) of the local body rotations."""
+    return np.exp(-k * np.sum((body_weight * angle_err) ** 2, axis=-1))
+
+
+def velocity_reward(qvel_err: np.ndarray, k: float) -> np.ndarray:
+    return np.exp(-k * np.sum(qvel_err * qvel_err, axis=-1))
+
+
+def end_effector_reward(ee_err: np.ndarray, k: float) -> np.ndarray:
+    """``ee_err`` [..., E, 3] position errors (m)."""
+    return np.exp(-k * np.sum(ee_err * ee_err, axis=(-2, -1)))
+
+
+def root_pose_reward(height_err: np.ndarray, tilt_angle_err: np.ndarray, k_height: float,
+                     k_quat: float) -> np.ndarray:
+    return np.exp(-k_height * height_err**2 - k_quat * tilt_angle_err**2)
+
+
+def root_velocity_reward(lin_err: np.ndarray, ang_err: np.ndarray, k_lin: float, k_ang: float) -> np.ndarray:
+    return np.exp(-k_lin * np.sum(lin_err * lin_err, axis=-1) - k_ang * np.sum(ang_err * ang_err, axis=-1))
+
+
+def residual_reward(residual_action: np.ndarray, k: float) -> np.ndarray:
+    return np.exp(-k * np.sum(residual_action * residual_action, axis=-1))
+
+
+def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
+    """Weighted mean of the terms with positive weight."""
+    used = [name for name in terms if weights.get(name, 0.0) > 0]
+    total = sum(weights[name] for name in used)
+    return sum(weights[name] * terms[name] for name in used) / max(total, 1e-12)
+
+
+IMITATION_TERMS = ("pose", "vel", "ee", "root_pose", "root_vel")
+
+
+def term_weights(cfg: RewardConfig, rfc: str) -> dict[str, float]:
+    """Weights per term name for an RFC mode (``none`` drops the regularizers)."""
+    weights = {"pose": cfg.w_pose, "vel": cfg.w_vel, "ee": cfg.w_ee, "root_pose": cfg.w_root_pose,
+               "root_vel": cfg.w_root_vel}
+    if rfc != "none":
+        weights["residual"] = cfg.w_residual
+    if rfc == "explicit":
+        weights["contact_point"] = cfg.w_contact_point
+    return weights
