@@ -74,10 +74,10 @@ def _bone_geom(body: mujoco.MjsBody, name: str, bone_end: np.ndarray, radius: fl
     geom.condim = 3
 
 
-def _root_geom(body: mujoco.MjsBody, skeleton: Skeleton, cfg: HumanoidConfig, contype: int) -> None:
+def _root_geom(body: mujoco.MjsBody, skeleton: Skeleton, cfg: HumanoidConfig, contype: int, prefix: str) -> None:
     kids = [j.offset for j in skeleton.joints if j.parent == 0]
     far = [o for o in kids if np.linalg.norm(o) > 1e-3]
-    geom = body.add_geom(name="root_geom")
+    geom = body.add_geom(name=prefix + "root_geom")
     if len(far) >= 2:
         dists = [(np.linalg.norm(a - b), i, k) for i, a in enumerate(far) for k, b in enumerate(far) if i < k]
         _, i, k = max(dists)
@@ -139,7 +139,7 @@ def build_spec(skeleton: Skeleton, cfg: HumanoidConfig = HumanoidConfig(), prefi
         bodies.append(body)
         if i == 0:
             body.add_freejoint(name=prefix + "root")
-            _root_geom(body, skeleton, cfg, contype)
+            _root_geom(body, skeleton, cfg, contype, prefix)
             continue
         group = group_of(joint.name)
         for axis, (lo, hi) in zip(joint.dof_axes, joint.limits, strict=True):

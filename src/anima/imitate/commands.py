@@ -130,7 +130,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run")
     p.add_argument("-o", "--out", required=True, type=Path)
     p.add_argument("--png", type=Path, default=None, help="also a PNG of the middle frame")
-    p.add_argument("--offset", type=float, default=0.0, help="reference shifted sideways (m); 0 = overlaid")
+    p.add_argument("--offset", type=float, default=1.0, help="reference shifted sideways (m); 0 = overlaid")
     p.add_argument("--width", type=int, default=480)
     p.add_argument("--height", type=int, default=360)
     p.set_defaults(func=_render)
