@@ -79,6 +79,8 @@ def take(data: Any, idx: Any) -> Any:
     if isinstance(data, dict):
         return {k: take(v, idx) for k, v in data.items()}
     if isinstance(data, list):
+        if isinstance(idx, slice):
+            return data[idx]
         if isinstance(idx, torch.Tensor):
             idx = idx.tolist()
         return [data[i] for i in idx]

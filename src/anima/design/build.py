@@ -1,0 +1,170 @@
+"""Designs to MuJoCo models through ``mujoco.MjSpec`` (no XML templating), and the worlds they live in.
+
+``build_spec(design, world)`` returns an ``MjSpec``; ``build_model`` compiles it (a few milliseconds for a
+20-node design, see ``benchmarks/design_speed.py``); ``design_xml`` is the MJCF text (``spec.to_xml()``).
+
+Body layout (names are the node's path code, see :mod:`anima.design.graph`):
+
+- the root body ``n0`` is a sphere of radius ``root_scale * radius`` (m); its root joint depends on the world:
+  planar ``xz``: slide x, slide z, hinge y; planar ``xy``: slide x, slide y, hinge z; ``3d``: a free joint;
+- a non-root node is a body at the end of its parent's bone (the root's "end" is its centre) with a capsule
+  from the joint along its bone vector, and hinge(s) at the joint: about the plane normal in planar worlds,
+  about z (swing) and ``bone x z`` (lift) in 3D, each within +-``joint_range`` rad and driven by a motor of
+  the node's gear (control in [-1, 1]);
+- body geoms collide with the world only (contype 1 / conaffinity 0 against ground conaffinity 1), never
+  with each other, so overlapping limbs of a random design never explode.
+
+The root starts with its lowest geom point ``clearance`` above the ground (standing on the first platform in
+``gaps`` worlds).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from anima.design.graph import Design
+
+
+@dataclass(frozen=True)
+class World:
+    """The physics and terrain a design is dropped into."""
+
+    plane: str = "xz"  # 'xz', 'xy' or '3d' (must match the design space)
+    terrain: str = "flat"  # 'flat', 'gaps' or 'none' (swimmer: no contacts at all)
+    timestep: float = 0.005  # s
+    density: float = 0.0  # fluid density (kg/m^3); 0 = no fluid
+    viscosity: float = 0.0  # fluid viscosity (Pa s)
+    joint_range: float = 1.05  # rad, each hinge (60 deg)
+    damping: float = 0.5  # N m s / rad per hinge
+    armature: float = 0.05  # kg m^2 per hinge
+    clearance: float = 0.02  # m between the lowest point and the ground at reset
+    gap_start: float = 2.0  # m: the first gap begins here (the start platform spans [-3, gap_start])
+    gap_width: float = 0.5  # m
+    gap_period: float = 2.0  # m: gap + platform
+    gap_count: int = 20
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-6 else fallback
+
+
+def hinge_axes(design: Design, world: World, bone: np.ndarray) -> list[np.ndarray]:
+    if world.plane == "xz":
+        return [np.array([0.0, 1.0, 0.0])]
+    if world.plane == "xy":
+        return [np.array([0.0, 0.0, 1.0])]
+    lift = _unit(np.cross(bone, [0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    return [np.array([0.0, 0.0, 1.0]), lift]
+
+
+def node_layout(design: Design) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-pose kinematics: joint positions ``[n, 3]``, bone vectors ``[n, 3]`` and radii ``[n]`` (m),
+    relative to the root centre (the root's bone entry is zero and its radius is the sphere's)."""
+    s = design.space
+    n = design.num_nodes
+    start, bones, radii = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
+    radii[0] = s.root_scale * s.radius(design.attrs[0])
+    for i in range(1, n):
+        p = design.parent[i]
+        start[i] = start[p] + bones[p]
+        bones[i] = s.bone_vector(design.attrs[i])
+        radii[i] = s.radius(design.attrs[i])
+    return start, bones, radii
+
+
+def lowest_point(design: Design) -> float:
+    """The lowest z (m) of any geom in the rest pose, relative to the root centre."""
+    start, bones, radii = node_layout(design)
+    ends = np.concatenate([start[1:] - radii[1:, None] * [0, 0, 1], start[1:] + bones[1:] - radii[1:, None] * [0, 0, 1]])
+    low = -radii[0]
+    return float(min(low, ends[:, 2].min())) if len(ends) else low
+
+
+def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
+    wb = spec.worldbody
+    if world.terrain == "none":
+        wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.1], pos=[0, 0, -0.3],
+                    rgba=[0.2, 0.35, 0.5, 1], contype=0, conaffinity=0)
+        return
+    if world.terrain == "flat":
+        wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.1],
+                    rgba=[0.55, 0.55, 0.5, 1], contype=0, conaffinity=1, friction=[1.0, 0.005, 0.0001])
+        return
+    # gaps: a pit floor 1 m down and platforms (boxes with top at z = 0) separated by gaps
+    wb.add_geom(name="pit", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.1], pos=[0, 0, -1.0],
+                rgba=[0.3, 0.25, 0.2, 1], contype=0, conaffinity=1)
+    edges = [(-3.0, world.gap_start)]
+    x = world.gap_start + world.gap_width
+    plat = world.gap_period - world.gap_width
+    for _ in range(world.gap_count):
+        edges.append((x, x + plat))
+        x += world.gap_period
+    for k, (a, b) in enumerate(edges):
+        wb.add_geom(name=f"platform{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[(b - a) / 2, 1.0, 0.5],
+                    pos=[(a + b) / 2, 0, -0.5], rgba=[0.55, 0.55, 0.5, 1] if k % 2 else [0.5, 0.5, 0.55, 1],
+                    contype=0, conaffinity=1, friction=[1.0, 0.005, 0.0001])
+
+
+def build_spec(design: Design, world: World) -> mujoco.MjSpec:
+    """The MjSpec of ``design`` in ``world`` (see the module docstring for the layout)."""
+    if design.space.plane != world.plane:
+        raise ValueError(f"design space plane {design.space.plane!r} != world plane {world.plane!r}")
+    spec = mujoco.MjSpec()
+    spec.modelname = "design"
+    spec.compiler.degree = False
+    spec.option.timestep = world.timestep
+    spec.option.density = world.density
+    spec.option.viscosity = world.viscosity
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    _add_terrain(spec, world)
+    start, bones, radii = node_layout(design)
+    height = 0.0 if world.plane == "xy" else world.clearance - lowest_point(design)
+    codes = design.codes()
+    contact = {"contype": 0, "conaffinity": 0} if world.terrain == "none" else {"contype": 1, "conaffinity": 0}
+    root = spec.worldbody.add_body(name="n0", pos=[0.0, 0.0, height])
+    if world.plane == "3d":
+        root.add_freejoint(name="root")
+    else:
+        slide2 = [0, 0, 1] if world.plane == "xz" else [0, 1, 0]
+        turn = [0, 1, 0] if world.plane == "xz" else [0, 0, 1]
+        root.add_joint(name="root_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+        root.add_joint(name="root_2", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=slide2)
+        root.add_joint(name="root_rot", type=mujoco.mjtJoint.mjJNT_HINGE, axis=turn)
+    root.add_geom(name="g0", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radii[0], 0, 0],
+                  rgba=[0.85, 0.45, 0.2, 1], **contact)
+    bodies = [root]
+    s = design.space
+    for i in range(1, design.num_nodes):
+        p = design.parent[i]
+        body = bodies[p].add_body(name=f"n{codes[i]}", pos=(start[i] - start[p]).tolist())
+        for k, axis in enumerate(hinge_axes(design, world, bones[i])):
+            jname = f"j{codes[i]}_{k}"
+            body.add_joint(name=jname, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis.tolist(),
+                           range=[-world.joint_range, world.joint_range], damping=world.damping,
+                           armature=world.armature)
+            spec.add_actuator(name=f"m{codes[i]}_{k}", target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                              gear=[s.gear(design.attrs[i]), 0, 0, 0, 0, 0], ctrlrange=[-1.0, 1.0],
+                              ctrllimited=1)
+        body.add_geom(name=f"g{codes[i]}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                      fromto=[0, 0, 0, *bones[i].tolist()], size=[radii[i], 0, 0],
+                      rgba=[0.25, 0.5, 0.8, 1], friction=[1.0, 0.005, 0.0001], **contact)
+        bodies.append(body)
+    return spec
+
+
+def build_model(design: Design, world: World) -> mujoco.MjModel:
+    """Compile ``design`` in ``world``."""
+    return build_spec(design, world).compile()
+
+
+def design_xml(design: Design, world: World) -> str:
+    """MJCF text of the design in its world (``MjSpec.to_xml``); loads with ``mujoco.MjModel.from_xml_string``."""
+    spec = build_spec(design, world)
+    spec.compile()
+    return spec.to_xml()
