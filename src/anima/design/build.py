@@ -79,13 +79,16 @@ def node_layout(design: Design) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def lowest_point(design: Design) -> float:
     """The lowest z (m) of any geom in the rest pose, relative to the root centre."""
     start, bones, radii = node_layout(design)
-    ends = np.concatenate([start[1:] - radii[1:, None] * [0, 0, 1], start[1:] + bones[1:] - radii[1:, None] * [0, 0, 1]])
+    down = radii[1:, None] * np.array([0.0, 0.0, 1.0])
+    ends = np.concatenate([start[1:] - down, start[1:] + bones[1:] - down])
     low = -radii[0]
     return float(min(low, ends[:, 2].min())) if len(ends) else low
 
 
 def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
     wb = spec.worldbody
+    wb.add_light(name="sun", pos=[0, -1, 4], dir=[0, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                 diffuse=[0.7, 0.7, 0.7])
     if world.terrain == "none":
         wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.1], pos=[0, 0, -0.3],
                     rgba=[0.2, 0.35, 0.5, 1], contype=0, conaffinity=0)

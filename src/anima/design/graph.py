@@ -184,21 +184,21 @@ class Design:
         """Raise MalformedFileError if the arrays do not describe a valid tree within the space's limits."""
         s, n = self.space, len(self.parent)
         if n < 1 or self.parent[0] != -1 or len(self.slot) != n:
-            raise MalformedFileError("design: node 0 must be the root (parent -1) and slot/parent sizes match")
+            raise MalformedFileError("<design>", "node 0 must be the root (parent -1) and slot/parent sizes match")
         if n > s.max_nodes:
-            raise MalformedFileError(f"design: {n} nodes > max_nodes {s.max_nodes}")
+            raise MalformedFileError("<design>", f"{n} nodes > max_nodes {s.max_nodes}")
         seen = set()
         for i in range(1, n):
             p = self.parent[i]
             if not 0 <= p < i:
-                raise MalformedFileError(f"design: node {i} has parent {p}; parents must come first")
+                raise MalformedFileError("<design>", f"node {i} has parent {p}; parents must come first")
             if not 1 <= self.slot[i] <= s.max_children or (p, self.slot[i]) in seen:
-                raise MalformedFileError(f"design: node {i} has a bad or duplicate slot {self.slot[i]}")
+                raise MalformedFileError("<design>", f"node {i} has a bad or duplicate slot {self.slot[i]}")
             seen.add((p, self.slot[i]))
         if n > 1 and int(self.depth().max()) > s.max_depth - 1:
-            raise MalformedFileError(f"design: deeper than max_depth {s.max_depth}")
+            raise MalformedFileError("<design>", f"deeper than max_depth {s.max_depth}")
         if not np.isfinite(self.attrs).all():
-            raise MalformedFileError("design: non-finite attributes")
+            raise MalformedFileError("<design>", "non-finite attributes")
 
     # -- edits -----------------------------------------------------------------------------------------
     def action_mask(self) -> np.ndarray:
@@ -276,13 +276,15 @@ class Design:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Design:
+    def from_dict(cls, data: dict[str, Any], source: str | Path = "<design>") -> Design:
         try:
             space = DesignSpace(**data["space"])
             return cls(space, [int(p) for p in data["parent"]], [int(s) for s in data["slot"]],
                        np.asarray(data["attrs"], np.float32))
+        except MalformedFileError as exc:
+            raise MalformedFileError(source, exc.reason) from exc
         except (KeyError, TypeError, ValueError) as exc:
-            raise MalformedFileError(f"not a design: {exc}") from exc
+            raise MalformedFileError(source, f"not a design: {exc}") from exc
 
     def save_json(self, path: str | Path) -> None:
         from anima.atomic import atomic_write_text
@@ -294,10 +296,10 @@ class Design:
         try:
             data = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as exc:
-            raise MalformedFileError(f"{path}: cannot read design JSON: {exc}") from exc
+            raise MalformedFileError(path, f"cannot read design JSON: {exc}") from exc
         if not isinstance(data, dict):
-            raise MalformedFileError(f"{path}: a design JSON holds an object")
-        return cls.from_dict(data)
+            raise MalformedFileError(path, "a design JSON holds an object")
+        return cls.from_dict(data, source=path)
 
     def copy(self) -> Design:
         return Design(self.space, list(self.parent), list(self.slot), self.attrs.copy())
