@@ -15,7 +15,7 @@ from anima.errors import CheckpointError, ConfigError
 from anima.imitate.config import ImitateConfig
 from anima.imitate.evaluate import evaluate
 from anima.imitate.runs import export_policy, load_run
-from anima.imitate.train import train_imitation
+from anima.imitate.train import time_to_success, train_imitation
 
 TINY = {"steps_per_iteration": 256, "num_workers": 1, "envs_per_worker": 4, "epochs": 1, "minibatch_size": 128,
         "checkpoint_every": 1, "torch_threads": 1}
@@ -28,8 +28,11 @@ def _cli(*args):
 def test_smoke_train_checkpoint_resume_evaluate(tmp_path):
     run = tmp_path / "run"
     cfg = ImitateConfig(iterations=2, **TINY)
-    result = train_imitation(cfg, run)
+    result = train_imitation(cfg, run, eval_every=1)
     assert result.state.iteration == 2 and (run / "checkpoint.pt").is_file()
+    rows = (run / "eval.csv").read_text().splitlines()
+    assert rows[0].startswith("iteration,env_steps,time_s,success,mpjpe_mm") and len(rows) == 3
+    assert time_to_success(run) is None  # two tiny iterations do not track a walk
     more = train_imitation(ImitateConfig(iterations=3, **TINY), run, resume=True)
     assert more.state.iteration == 3 and more.state.env_steps == 3 * 256
     cfg2, policy, state = load_run(run)

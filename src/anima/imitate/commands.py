@@ -40,7 +40,7 @@ def _imitate(args: argparse.Namespace) -> int:
         elif iteration % 5 == 0:
             print(text, flush=True)
 
-    result = train_imitation(cfg, run, resume=args.resume, progress_fn=progress)
+    result = train_imitation(cfg, run, resume=args.resume, progress_fn=progress, eval_every=args.eval_every)
     if bar is not None:
         bar.close()
     print(f"done: {result.state.iteration} iterations, {result.state.env_steps:,} steps, "
@@ -61,12 +61,17 @@ def _progress_bar(cfg, disabled: bool):
 def _evaluate(args: argparse.Namespace) -> int:
     from anima.imitate.evaluate import evaluate
     from anima.imitate.runs import load_run
+    from anima.imitate.train import time_to_success
 
     cfg, policy, state = load_run(args.run)
     metrics = evaluate(cfg, policy, episodes=args.episodes, seed=args.seed)
     metrics.update({"run": str(args.run), "clip": cfg.clip, "rfc": cfg.rfc,
                     "iterations": state.get("iteration"), "env_steps": state.get("env_steps"),
                     "train_minutes": round(state.get("elapsed_s", 0.0) / 60, 2)})
+    first = time_to_success(args.run) if Path(args.run).is_dir() else None
+    if first is not None:  # from the run's eval.csv: when it first tracked the whole clip within 50 mm
+        metrics["minutes_to_success"] = round(first["time_s"] / 60, 2)
+        metrics["steps_to_success"] = int(first["env_steps"])
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -116,6 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--no-progress", action="store_true", help="log lines instead of a progress bar")
+    p.add_argument("--eval-every", type=int, default=10, help="track the clip once every N iterations -> eval.csv")
     add_config_flags(p, ImitateConfig, skip=("clip",))
     p.set_defaults(func=_imitate)
 

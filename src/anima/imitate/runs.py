@@ -16,8 +16,8 @@ from anima.atomic import atomic_write_text
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError
-from anima.imitate.config import ImitateConfig
-from anima.paths import PRETRAINED
+from anima.imitate.config import ImitateConfig, portable_clip, resolve_clip
+from anima.paths import MOCAP_ASSETS, PRETRAINED
 from anima.rl import GaussianMLPPolicy
 
 SHIPPED = PRETRAINED / "imitate"
@@ -67,11 +67,22 @@ def load_run(run: str | Path) -> tuple[ImitateConfig, GaussianMLPPolicy, dict]:
     return cfg, policy, payload.get("state", {})
 
 
+def _shipped_copy(clip: str) -> str:
+    """The clip as an ``anima-assets:`` name when anima ships a byte-identical copy, so that a shipped
+    policy works without the dataset it was trained on."""
+    path = Path(resolve_clip(clip))
+    copy = MOCAP_ASSETS / path.name
+    if path.is_file() and copy.is_file() and copy.read_bytes() == path.read_bytes():
+        return portable_clip(str(copy))
+    return clip
+
+
 def export_policy(run: str | Path, out: str | Path) -> Path:
     """A small shippable file (policy weights + normalizer + config, no optimizer) from a run."""
     run = Path(run)
     payload = load_checkpoint(run / CHECKPOINT_FILE)
-    cfg = read_run_config(run) or payload["extra"]["imitate"]
+    cfg = dict(read_run_config(run) or payload["extra"]["imitate"])
+    cfg["clip"] = _shipped_copy(cfg["clip"])
     slim = {"format": EXPORT_FORMAT, "imitate": cfg, "policy": payload["policy"],
             "policy_kwargs": payload["policy_kwargs"], "state": payload["state"]}
     save_checkpoint(out, slim)
