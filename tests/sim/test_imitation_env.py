@@ -1,5 +1,6 @@
 """The imitation env: reference-state init, batched == single, termination, instability, loops."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -93,3 +94,25 @@ def test_bad_config_is_rejected_before_any_work():
         ImitationConfig(sim_hz=400, policy_hz=30)
     with pytest.raises(ConfigError, match="clip not found"):
         ImitationConfig(clip="/nonexistent.amc")
+
+
+def test_a_body_on_the_ground_ends_the_episode_unless_the_reference_puts_it_there(env):
+    env.reset(options={"start_frame": 0})
+    d = env.data
+    d.qpos[2] = 0.1  # lying flat: the torso touches the floor while the reference stands
+    d.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]
+    d.qvel[:] = 0.0
+    *_, term, _, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert term
+    low = env.vec.ref.bone_low
+    saved = low.copy()
+    low[:] = 0.0  # a reference that lies on the ground itself allows the contact
+    try:
+        env.reset(options={"start_frame": 0})
+        d.qpos[2] = 0.1
+        d.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(env.model, d)
+        assert d.ncon > 0 and not env.vec._bad_contact(d, 1)
+    finally:
+        low[:] = saved

@@ -17,8 +17,10 @@ root velocities.
 operations over all of them, so the Python cost per world shrinks as N grows while physics stays one
 ``mj_step`` call per world; ``ImitationEnv`` is the same env as a plain gymnasium env (N = 1).
 
-Episodes start at a random reference frame (reference-state initialization) and end when the mean joint
-position error exceeds ``max_joint_error`` (a fall or drift), when the root drops ``fall_height`` below
+Episodes start at a random reference frame (reference-state initialization) and end when a body other
+than the feet touches the ground while its reference bone is higher than ``contact_allowance`` (a fall;
+hands may touch in a cartwheel because the reference puts them there), when the mean joint position
+error exceeds ``max_joint_error`` (a fall or drift), when the root drops ``fall_height`` below
 the clip's lowest root height, or when the simulation blows up (``info["sim_unstable"]``: non-finite or
 runaway velocities, or MuJoCo's own bad-acceleration reset). They are
 truncated at the clip's end (non-cyclic) or after ``episode_steps`` (cyclic clips loop).
@@ -84,6 +86,10 @@ class ImitationConfig:
     gain_scale: float = _f(1.0, "multiplier on every PD gain")
     episode_steps: int = _f(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
     max_joint_error: float = _f(0.5, "end the episode when the mean joint error exceeds this (m)")
+    contact_termination: bool = _f(True, "end the episode when a body other than the feet touches the ground "
+                                         "where the reference keeps it above contact_allowance")
+    contact_allowance: float = _f(0.2, "reference bones lower than this (m) may touch the ground (hands in a "
+                                       "cartwheel)")
     fall_height: float = _f(0.3, "end the episode when the root is this far below the clip's lowest root (m)")
     ground_clearance: float = _f(0.0, "lowest joint of the reference above the floor (m)")
     random_start: bool = _f(True, "reference-state initialization at a random frame")
@@ -131,6 +137,10 @@ class ImitationVecEnv:
         self.ref = build_reference(motion, self.model, self.humanoid.body_ids, self.parent_index, self.ee_index,
                                    cfg.policy_hz, cfg.ground_clearance)
         self.num_hinges = skeleton.num_dofs
+        self.geom_joint = np.full(self.model.ngeom, -1)
+        for j, body in enumerate(self.humanoid.body_ids):
+            self.geom_joint[self.model.geom_bodyid == body] = j
+        self.is_foot = np.array([bool(FOOT_PATTERN.search(n)) for n in names])
         self.body_pose_weight = np.array([cfg.reward.foot_pose_weight if FOOT_PATTERN.search(n) else 1.0
                                           for n in names[1:]])
         self.weights = term_weights(cfg.reward, cfg.rfc)
@@ -192,6 +202,8 @@ class ImitationVecEnv:
             root_quat = np.stack([d.qpos[3:7] for d in self.datas])
             wrench = implicit_residual_wrench(self._residual, root_quat, cfg.residual_force_scale)
         resets = np.zeros(self.num_envs, bool)
+        fallen = np.zeros(self.num_envs, bool)
+        f_now, _ = self.ref.index(self.t + 1)
         for i, d in enumerate(self.datas):
             bad_before = d.warning[BAD_QACC].number
             d.qfrc_applied[:] = 0.0
@@ -206,6 +218,8 @@ class ImitationVecEnv:
                 d.ctrl[:] = target[i]
                 mujoco.mj_step(m, d, nstep=cfg.substeps)
             resets[i] = d.warning[BAD_QACC].number > bad_before  # MuJoCo reset the state after a blow-up
+            if cfg.contact_termination and d.ncon:
+                fallen[i] = self._bad_contact(d, f_now[i])
             mujoco.mj_kinematics(m, d)
         self.t += 1
         with np.errstate(invalid="ignore", over="ignore"):
@@ -215,12 +229,19 @@ class ImitationVecEnv:
             reward, info = self._reward()
             obs = self._observation()
         err = info["joint_error"]
-        terminated = unstable | (err > cfg.max_joint_error) | (qpos[:, 2] < self.ref.min_root_height - cfg.fall_height)
+        sunk = qpos[:, 2] < self.ref.min_root_height - cfg.fall_height
+        terminated = unstable | fallen | (err > cfg.max_joint_error) | sunk
         truncated = ~terminated & (self.t >= self.horizon())
         if unstable.any():
             obs[unstable], reward[unstable] = 0.0, 0.0
         info["sim_unstable"] = unstable.astype(float)
         return obs, reward, terminated, truncated, info
+
+    def _bad_contact(self, d: mujoco.MjData, frame: int) -> bool:
+        """A non-foot body on the ground where the reference holds that bone clear of it."""
+        joints = self.geom_joint[d.contact.geom[: d.ncon]].max(axis=1)  # the floor maps to -1
+        joints = joints[joints >= 0]
+        return bool(np.any(~self.is_foot[joints] & (self.ref.bone_low[frame, joints] > self.cfg.contact_allowance)))
 
     def _step_stable_pd(self, d: mujoco.MjData, target: np.ndarray) -> None:
         h, root_force = self.humanoid, d.qfrc_applied[:6].copy()

@@ -27,6 +27,7 @@ class Reference:
     heading: np.ndarray  # [T] root yaw
     root_lin_vel: np.ndarray  # [T, 3] root linear velocity in the heading frame
     root_tilt: np.ndarray  # [T, 4] root orientation without heading
+    bone_low: np.ndarray  # [T, J] height of each bone's lower end (its joint or a child joint), m
     fps: float
     cyclic: bool
     min_root_height: float
@@ -65,7 +66,11 @@ def build_reference(motion: Motion, model: mujoco.MjModel, body_ids: np.ndarray,
         body_quat[i] = data.xquat[body_ids]
     local = frames.local_quats(body_quat, parent_index)
     heading = frames.yaw(qpos[:, 3:7])
+    bone_low = body_pos[..., 2].copy()
+    for child, parent in enumerate(parent_index):
+        if parent >= 0:
+            bone_low[:, parent] = np.minimum(bone_low[:, parent], body_pos[:, child, 2])
     ee = frames.to_heading(body_pos[:, ee_index] - body_pos[:, :1], heading[:, None])
     lin_vel = frames.to_heading(qvel[:, :3], heading)
-    return Reference(qpos, qvel, body_pos, local, ee, heading, lin_vel, frames.dehead(qpos[:, 3:7]), fps,
+    return Reference(qpos, qvel, body_pos, local, ee, heading, lin_vel, frames.dehead(qpos[:, 3:7]), bone_low, fps,
                      motion.cyclic, float(qpos[:, 2].min()))
