@@ -46,3 +46,24 @@ def test_xml_round_trip():
     assert (m1.nbody, m1.nu, m1.ngeom) == (m2.nbody, m2.nu, m2.ngeom)
     np.testing.assert_allclose(m1.body_mass, m2.body_mass, rtol=1e-5)
     np.testing.assert_allclose(m1.actuator_gear[:, 0], m2.actuator_gear[:, 0], rtol=1e-5)
+
+
+def test_design_read_back_from_xml():
+    from anima.design.build import design_from_xml
+    from anima.errors import MalformedFileError
+
+    for name in env_names():
+        spec = get_spec(name)
+        d = random_design(spec.space, np.random.default_rng(3), 5, start=spec.initial(spec.space))
+        e = design_from_xml(design_xml(d, spec.world), spec.space)
+        assert (e.parent, e.slot) == (d.parent, d.slot)
+        bones = [np.linalg.norm(spec.space.bone_vector(z)) for z in d.attrs[1:]]
+        keep = np.array(bones) > spec.space.min_bone + 1e-6  # shorter bones were stretched on build
+        np.testing.assert_allclose(e.attrs[1:][keep], d.attrs[1:][keep], atol=1e-4)
+        np.testing.assert_allclose(e.attrs[0, -2], d.attrs[0, -2], atol=1e-4)  # root radius
+    try:
+        design_from_xml("<mujoco/>", get_spec("swimmer").space)
+    except MalformedFileError:
+        pass
+    else:
+        raise AssertionError("an empty model is not a design")

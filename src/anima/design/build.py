@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from anima.design.graph import Design
+from anima.design.graph import Design, DesignSpace, _from_table
+from anima.errors import MalformedFileError
 
 
 @dataclass(frozen=True)
@@ -171,3 +172,46 @@ def design_xml(design: Design, world: World) -> str:
     spec = build_spec(design, world)
     spec.compile()
     return spec.to_xml()
+
+
+def design_from_xml(xml: str, space: DesignSpace) -> Design:
+    """Read a design back from MJCF written by :func:`design_xml` (body names carry the path codes).
+
+    Bone vectors come from each capsule's centre (the capsule spans joint -> joint + bone, so its centre
+    is bone / 2), radii from the geom sizes, gears from the motors; the root radius from the root sphere.
+    Raises MalformedFileError when the XML is not such a design.
+    """
+    try:
+        spec = mujoco.MjSpec.from_string(xml)
+        root = spec.body("n0")
+    except Exception as exc:  # mujoco raises ValueError for bad XML
+        raise MalformedFileError("<xml>", f"not MJCF: {exc}") from exc
+    if root is None or not root.geoms:
+        raise MalformedFileError("<xml>", "no root body 'n0' with a geom: not an anima design")
+    base = space.max_children + 1
+
+    def z_of(bone: np.ndarray | None, radius: float, gear: float) -> np.ndarray:
+        z = np.zeros(space.attr_dim, np.float32)
+        if bone is not None:
+            z[: space.bone_dim] = space.normalized_bone(bone)
+        z[space.bone_dim] = 2 * (radius - space.radius_min) / (space.radius_max - space.radius_min) - 1
+        z[space.bone_dim + 1] = 2 * (gear - space.gear_min) / (space.gear_max - space.gear_min) - 1
+        return np.clip(z, -1, 1)
+
+    nodes: dict[int, tuple[int, int, np.ndarray]] = {
+        0: (-1, 0, z_of(None, float(root.geoms[0].size[0]) / space.root_scale, space.gear_min))}
+    stack = [(root, 0)]
+    while stack:
+        body, key = stack.pop()
+        for child in body.bodies:
+            code = int(child.name[1:])
+            actuator = spec.actuator(f"m{code}_0")
+            if not child.geoms or actuator is None:
+                raise MalformedFileError("<xml>", f"body {child.name} has no capsule or motor")
+            geom = child.geoms[0]
+            bone = 2.0 * np.asarray(geom.pos, float)
+            nodes[code] = (key, code % base, z_of(bone, float(geom.size[0]), float(actuator.gear[0])))
+            stack.append((child, code))
+    if len(nodes) > 1:  # the root's own (unused) bone: keep the first child's, as edits would inherit it
+        nodes[0][2][: space.bone_dim] = 0.0
+    return _from_table(space, nodes)
