@@ -247,7 +247,7 @@ class Design:
 
     def apply_attributes(self, delta: np.ndarray) -> Design:
         """``z <- clip(z + delta, -1, 1)``; ``delta`` is ``[n, A]``."""
-        delta = np.asarray(delta, np.float32).reshape(self.num_nodes, self.space.attr_dim)
+        delta = np.nan_to_num(np.asarray(delta, np.float32).reshape(self.num_nodes, self.space.attr_dim))
         return Design(self.space, list(self.parent), list(self.slot), np.clip(self.attrs + delta, -1, 1))
 
     # -- summaries and files ---------------------------------------------------------------------------
