@@ -48,7 +48,7 @@ import mujoco
 import numpy as np
 
 from anima.design.build import World, build_model
-from anima.design.graph import SKELETON_ACTIONS, Design, DesignSpace, make_design
+from anima.design.graph import Design, DesignSpace, make_design
 from anima.errors import ConfigError
 
 SKELETON, ATTRIBUTE, EXECUTION = 0, 1, 2
@@ -309,7 +309,3 @@ class DesignEnv:
 
     def close(self) -> None:
         self.sim = None
-
-
-def skeleton_action_count() -> int:
-    return SKELETON_ACTIONS
