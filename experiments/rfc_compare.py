@@ -44,6 +44,7 @@ def main() -> None:
     ap.add_argument("--modes", nargs="*", default=["implicit", "explicit", "none"])
     ap.add_argument("--seeds", nargs="*", type=int, default=[0])
     ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--torch-threads", type=int, default=1, help="threads of the PPO update")
     args = ap.parse_args()
     available = clips()
     (ROOT / "results").mkdir(parents=True, exist_ok=True)
@@ -61,8 +62,10 @@ def main() -> None:
                 if result.is_file():
                     continue
                 print(f"train {name} for {args.minutes} min", flush=True)
+                # one update thread: on cores shared with other jobs an OpenMP pool is several times slower
                 anima("imitate", str(available[clip]), "--rfc", mode, "--seed", str(seed), "--minutes",
-                      str(args.minutes), "--out", str(run), "--resume", "--no-progress")
+                      str(args.minutes), "--out", str(run), "--resume", "--no-progress", "--torch-threads",
+                      str(args.torch_threads))
                 metrics = json.loads(anima("evaluate", str(run), "--json", "--episodes", str(args.episodes)))
                 result.write_text(json.dumps(metrics) + "\n")
                 print(name, {k: metrics[k] for k in ("mpjpe_mm", "success_rate", "return")}, flush=True)
