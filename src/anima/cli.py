@@ -22,7 +22,7 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="anima", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="anima", description="anima: simulate, perceive and generate human behavior")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
