@@ -45,6 +45,13 @@ Modules (each readable on its own):
 - ``evaluate``: ``evaluate_policy(policy, env_fn, episodes, seed, deterministic=True)``.
 - ``logger``: :class:`ScalarLogger` (CSV + TensorBoard, resume-aware).
 
+Batched envs: ``env_fn = BatchedEnvFn(factory)`` where ``factory(num_envs)`` builds one object that
+simulates ``num_envs`` worlds and computes their observations and rewards with array operations
+(``reset_one(i, seed)``, ``step_batch(actions[N])``; see :class:`anima.rl.rollout.BatchedEnvFn`). Each
+worker then holds one such batch of ``envs_per_worker`` worlds, which keeps the env's Python cost per world
+small against physics (``anima.sim.imitation.ImitationVecEnv`` is one). Plain gymnasium envs are wrapped in
+``EnvList`` and need nothing.
+
 Structured observations (a GNN over variable-size bodies, Transform2Act): write a policy module with
 ``structured = True``. Envs may then return any per-sample object (e.g. a dict of node features and edges)
 and take any per-sample action (e.g. one value per node). Rollouts and PPO store these as Python lists and
