@@ -17,6 +17,9 @@ import time
 
 import numpy as np
 
+# Extra runs (not shipped) evaluated from their run directories.
+VARIANTS = {"humaneva": {"dlow_ld100": "runs/forecast/humaneva_dlow_ld100"}}
+
 
 def run(cmd: str) -> dict:
     start = time.perf_counter()
@@ -50,9 +53,9 @@ def extras(dataset: str) -> dict:
             "last": p.get("last", {}),
         }
     fc = Forecaster.load(shipped_checkpoint(dataset, "dsf"))
-    past = data.test_windows[:, : data.spec.t_his]
+    past = data.test_windows[:32, : data.spec.t_his]  # greedy MAP is O(N^2) log-dets per window: 32 windows
     sizes = {}
-    for omega in (1.0, 2.0, 5.0, 10.0):
+    for omega in (1.0, 2.0, 5.0):
         picks = fc.dsf_select(past, omega)
         sizes[str(omega)] = float(np.mean([len(s) for s in picks]))
     out["dsf_greedy_subset_size"] = sizes
@@ -68,6 +71,10 @@ def main() -> int:
             cmd = f"{py} -m anima.forecast.commands eval --dataset {dataset} --model {model} --samples 50 --json"
             results[dataset]["models"][model] = run(cmd)
             print(json.dumps({dataset: {model: results[dataset]["models"][model]}}), file=sys.stderr, flush=True)
+        for name, run_dir in VARIANTS.get(dataset, {}).items():
+            cmd = f"{py} -m anima.forecast.commands eval --dataset {dataset} --model dlow --run {run_dir}"
+            cmd += " --samples 50 --json"
+            results[dataset]["models"][name] = run(cmd)
         results[dataset].update(extras(dataset))
     print(json.dumps(results, indent=2))
     return 0
