@@ -10,6 +10,12 @@ its last epoch checkpoint and skips finished ones. After each stage the small sh
 (float16, no optimizer state) is written to ``src/anima/assets/pretrained/forecast/<dataset>_<model>.pt``.
 
 ``--only humaneva`` / ``--only cmu`` restricts the datasets; ``--scale 0.5`` halves every budget.
+
+History: the first run (docs/results/forecast.md) shipped stage 2 (DLow, thesis weight lambda_d = 50). Its
+diversity energy levelled off, so one more run with lambda_d = 100 was made with
+``anima forecast train --dataset humaneva --model dlow --lambda-d 100 --epochs 9
+--cvae runs/forecast/humaneva_cvae --out runs/forecast/humaneva_dlow_ld100``; that is stage 3 below and
+the shipped HumanEva-I DLow. Stage 2 is kept as the lambda_d = 50 reference and is not shipped.
 """
 
 from __future__ import annotations
@@ -32,14 +38,16 @@ from anima.forecast.train import _Task, train
 from anima.paths import PRETRAINED
 
 RUNS = Path("runs/forecast")
-# (dataset, model, budget minutes, config overrides)
+# (dataset, model, budget minutes, config overrides, run name, shipped); "epochs" in the overrides skips the
+# timing trial and fixes the epoch count.
 STAGES = [
-    ("humaneva", "cvae", 12.0, {}),
-    ("humaneva", "dlow", 12.0, {}),
-    ("humaneva", "dsf", 8.0, {}),
-    ("cmu", "cvae", 8.0, {}),
-    ("cmu", "dlow", 7.0, {}),
-    ("cmu", "dsf", 5.0, {}),
+    ("humaneva", "cvae", 12.0, {}, "humaneva_cvae", True),
+    ("humaneva", "dlow", 12.0, {}, "humaneva_dlow", False),
+    ("humaneva", "dlow", 6.0, {"lambda_d": 100.0, "epochs": 9}, "humaneva_dlow_ld100", True),
+    ("humaneva", "dsf", 8.0, {}, "humaneva_dsf", True),
+    ("cmu", "cvae", 8.0, {}, "cmu_cvae", True),
+    ("cmu", "dlow", 7.0, {}, "cmu_dlow", True),
+    ("cmu", "dsf", 5.0, {}, "cmu_dsf", True),
 ]
 
 
@@ -64,12 +72,12 @@ def seconds_per_epoch(cfg: TrainConfig, data) -> float:
     return steps * float(np.median(times[1:]))
 
 
-def run_stage(dataset: str, model: str, budget: float, overrides: dict, data) -> Path:
-    out = RUNS / f"{dataset}_{model}"
+def run_stage(dataset: str, model: str, budget: float, overrides: dict, name: str, data) -> Path:
+    out = RUNS / name
     ckpt = out / "checkpoint.pt"
     base = {"dataset": dataset, "model": model, **overrides}
     if model != "cvae":
-        base["cvae"] = str(RUNS / f"{dataset}_cvae" / "checkpoint.pt")
+        base["cvae"] = str(RUNS / f"{dataset}_cvae")
     resume = ckpt.is_file() and (out / "config.json").is_file()
     if resume:
         cfg = config_from_dict(TrainConfig, json.loads((out / "config.json").read_text()))
@@ -78,6 +86,9 @@ def run_stage(dataset: str, model: str, budget: float, overrides: dict, data) ->
             log(f"{dataset} {model}: finished earlier ({state['epoch']} epochs, {state['train_seconds']:.0f} s)")
             return out
         log(f"{dataset} {model}: resuming at epoch {state['epoch']}/{cfg.epochs}")
+    elif "epochs" in overrides:
+        cfg = config_from_dict(TrainConfig, base).resolved()
+        log(f"{dataset} {model} ({name}): {cfg.epochs} epochs (fixed)")
     else:
         cfg = config_from_dict(TrainConfig, base).resolved()
         per_epoch = seconds_per_epoch(cfg, data)
@@ -95,11 +106,11 @@ def run_stage(dataset: str, model: str, budget: float, overrides: dict, data) ->
     return out
 
 
-def ship(run: Path, dataset: str, model: str) -> Path:
+def ship(run: Path, dataset: str, model: str, ship_dir: Path = PRETRAINED / "forecast") -> Path:
     payload = load_checkpoint(run / "checkpoint.pt")
     small = shipped_payload(payload)
     small["cvae_source"] = f"{dataset}_cvae.pt" if model != "cvae" else None
-    dest = PRETRAINED / "forecast" / f"{dataset}_{model}.pt"
+    dest = Path(ship_dir) / f"{dataset}_{model}.pt"
     save_checkpoint(dest, small)
     log(f"shipped {dest} ({dest.stat().st_size / 1e6:.2f} MB)")
     return dest
@@ -109,17 +120,19 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=("humaneva", "cmu"), default=None)
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every stage budget")
+    parser.add_argument("--ship-dir", type=Path, default=PRETRAINED / "forecast", help="where shipped copies go")
     args = parser.parse_args()
     torch.set_num_threads(1)
     RUNS.mkdir(parents=True, exist_ok=True)
     cache: dict[str, object] = {}
-    for dataset, model, budget, overrides in STAGES:
+    for dataset, model, budget, overrides, name, shipped in STAGES:
         if args.only and dataset != args.only:
             continue
         if dataset not in cache:
             cache[dataset] = load_dataset(dataset)
-        run = run_stage(dataset, model, budget * args.scale, overrides, cache[dataset])
-        ship(run, dataset, model)
+        run = run_stage(dataset, model, budget * args.scale, overrides, name, cache[dataset])
+        if shipped:
+            ship(run, dataset, model, args.ship_dir)
     log("all stages done")
     return 0
 
