@@ -56,6 +56,7 @@ def main() -> None:
     print(_row("AgentFormer, shipped (stage 2 sampler)", pick("{s}_agentformer")))
     print(_row("AgentFormer stage 1 only (K prior samples)", pick("{s}_stage1")))
     print(_row("w/o agent-aware attention, stage 1 (K prior samples)", pick("{s}_noaa_stage1")))
+    print(_row("w/o agent-aware attention, stage 1, same steps as the full stage 1", pick("{s}_noaa_equal_steps")))
     print(_row("constant velocity", _cv()))
     print(_row("thesis AgentFormer (target)", dict(THESIS)))
     print()
