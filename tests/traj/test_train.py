@@ -108,3 +108,19 @@ def test_cv_reproduces_protocol_numbers(data_dir, capsys):
     assert traj_main(["eval", "--scene", "eth", "--model", "cv", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert (result["ade"], result["fde"], result["items"]) == (1.0755, 2.2819, 364)  # PROTOCOLS.md 1.075/2.282
+
+
+@pytest.mark.parametrize("scene", ["eth", "hotel", "univ", "zara1", "zara2"])
+def test_shipped_checkpoints_load_and_are_small(scene):
+    from anima.traj.commands import resolve_checkpoint
+
+    path = resolve_checkpoint(None, scene)
+    assert path.stat().st_size < 2_000_000
+    fc = load_forecast(path)
+    assert fc.sampler is not None and fc.sampler.k == 20
+
+
+def test_shipped_eth_reproduces_documented_numbers(data_dir, capsys):
+    assert traj_main(["eval", "--scene", "eth", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert abs(result["ade"] - 0.6465) < 0.005 and abs(result["fde"] - 1.199) < 0.01  # docs/results/traj.md
