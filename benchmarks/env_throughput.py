@@ -71,22 +71,30 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--rfc", default="implicit")
     ap.add_argument("--envs", type=int, default=16, help="worlds batched in one process")
+    ap.add_argument("--rounds", type=int, default=9, help="alternating short env/raw measurements")
     args = ap.parse_args()
-    # interleave env and raw runs so background load hits both alike; medians of 3
-    single, batched, raw = [], [], []
-    for _ in range(3):
-        single.append(env_rate(args.rfc, args.steps // 4, 1))
-        batched.append(env_rate(args.rfc, args.steps, args.envs))
-        raw.append(raw_rate(args.rfc, args.steps))
+    # many short alternating measurements, so that load from other processes hits env and raw alike;
+    # each round gives one ratio, and the medians are reported
+    chunk = max(args.steps // args.rounds, 2 * args.envs)
+    single, batched, raw, ratios = [], [], [], []
+    for _ in range(args.rounds):
+        r = raw_rate(args.rfc, chunk)
+        e = env_rate(args.rfc, chunk, args.envs)
+        r2 = raw_rate(args.rfc, chunk)
+        single.append(env_rate(args.rfc, max(chunk // 4, 20), 1))
+        raw += [r, r2]
+        batched.append(e)
+        ratios.append(e / (0.5 * (r + r2)))
     s1, e1, r1 = (float(np.median(x)) for x in (single, batched, raw))
     print(f"raw mj_step bound, 1 process: {r1:,.0f} policy steps/s (15 substeps of dt 1/450)", flush=True)
     print(f"1 worker, 1 world   : {s1:,.0f} policy steps/s, ratio {s1 / r1:.3f}", flush=True)
-    print(f"1 worker, {args.envs} worlds : {e1:,.0f} policy steps/s, ratio {e1 / r1:.3f}", flush=True)
+    print(f"1 worker, {args.envs} worlds : {e1:,.0f} policy steps/s, ratio {float(np.median(ratios)):.3f} "
+          f"(median of {args.rounds} paired rounds)", flush=True)
     e2 = parallel("env", args.rfc, args.steps, args.envs, 2)
     r2 = parallel("raw", args.rfc, args.steps, 1, 2)
     print(f"2 workers, {args.envs} worlds each: {e2:,.0f} policy steps/s vs raw bound {r2:,.0f}, ratio {e2 / r2:.3f}",
           flush=True)
-    print(f"ratio: {e1 / r1:.3f}")
+    print(f"ratio: {float(np.median(ratios)):.3f}")
 
 
 if __name__ == "__main__":

@@ -141,6 +141,8 @@ class ImitationVecEnv:
         for j, body in enumerate(self.humanoid.body_ids):
             self.geom_joint[self.model.geom_bodyid == body] = j
         self.is_foot = np.array([bool(FOOT_PATTERN.search(n)) for n in names])
+        self.nonfoot_geom = np.zeros(self.model.ngeom, bool)  # bodies whose ground contact may be a fall
+        self.nonfoot_geom[self.geom_joint >= 0] = ~self.is_foot[self.geom_joint[self.geom_joint >= 0]]
         self.body_pose_weight = np.array([cfg.reward.foot_pose_weight if FOOT_PATTERN.search(n) else 1.0
                                           for n in names[1:]])
         self.weights = term_weights(cfg.reward, cfg.rfc)
@@ -239,7 +241,10 @@ class ImitationVecEnv:
 
     def _bad_contact(self, d: mujoco.MjData, frame: int) -> bool:
         """A non-foot body on the ground where the reference holds that bone clear of it."""
-        joints = self.geom_joint[d.contact.geom[: d.ncon]].max(axis=1)  # the floor maps to -1
+        geoms = d.contact.geom[: d.ncon]
+        if not self.nonfoot_geom[geoms].any():  # the common case: only feet on the ground
+            return False
+        joints = self.geom_joint[geoms].max(axis=1)  # the floor maps to -1
         joints = joints[joints >= 0]
         return bool(np.any(~self.is_foot[joints] & (self.ref.bone_low[frame, joints] > self.cfg.contact_allowance)))
 
