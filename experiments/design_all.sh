@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # All design runs for docs/results/design.md, one process at a time, on a 2-core CPU.
+# torch-threads 1: the cores are shared, and a 2-thread OpenMP update on oversubscribed cores was 2x slower.
+# --resume: a killed script continues its runs (fresh runs just start).
 # Budget: <= 45 min wall clock in total. Each run: 36 PPO iterations x 8192 env steps (~295k steps),
 # capped at 6 min. Settings cut from the digest for this budget (see docs/results/design.md):
 # batch 50,000 -> 8,192 steps, epochs 10 -> 3, policy lr 5e-5 -> 3e-4, value lr 3e-4 -> 1e-3.
@@ -7,7 +9,7 @@
 set -u
 OUT=${OUT:-runs/design}
 COMMON="--iterations 36 --minutes 6 --steps-per-iteration 8192 --num-workers 2 --envs-per-worker 8 --epochs 3 \
---policy-lr 3e-4 --value-lr 1e-3 --torch-threads 2 --log-every 4"
+--policy-lr 3e-4 --value-lr 1e-3 --torch-threads 1 --log-every 4 --resume"
 mkdir -p "$OUT"
 START=$(date +%s)
 run() {  # name, args...
