@@ -29,7 +29,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, m, run in rows:
         first = time_to_success(run)
-        when = f"{first['time_s'] / 60:.1f} / {int(first['env_steps']):,}" if first else "not within budget"
+        if first:
+            when = f"{first['time_s'] / 60:.1f} / {int(first['env_steps']):,}"
+        else:
+            when = "not within budget" if (run / "eval.csv").is_file() else "n/a (trained without eval.csv)"
         print(f"| {name} | {m['train_minutes']:.1f} | {m['env_steps']:,} | {m['success_rate']:.2f} | "
               f"{m['mpjpe_mm']:.1f} | {m['mpjpe_global_mm']:.1f} | {m['accel_err']:.2f} | {m['return']:.1f} | "
               f"{m['residual_force_n']:.1f} | {when} |")
