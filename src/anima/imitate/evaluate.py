@@ -34,7 +34,7 @@ def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float 
     if qvel_noise > 0:
         env.data.qvel[6:] += np.random.default_rng(seed).normal(0.0, qvel_noise, env.model.nv - 6)
         mujoco.mj_forward(env.model, env.data)
-        obs = env.vec._observation()[0]
+        obs = env.vec.observe()[0]
     vec = env.vec
     sim, ref, sim_q, ref_q = [vec.body_positions().copy()], [vec.reference_positions().copy()], [], []
     sim_q.append(env.data.qpos.copy())

@@ -156,7 +156,7 @@ class ImitationVecEnv:
         self._residual = np.zeros((num_envs, self.num_residual))
         for i in range(num_envs):
             self.reset_one(i, seed=i)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=self._observation().shape[1:],
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=self.observe().shape[1:],
                                                 dtype=np.float32)
 
     def _explicit_bodies(self, names: list[str]) -> np.ndarray:
@@ -190,7 +190,8 @@ class ImitationVecEnv:
         d.qvel[:] = self.ref.qvel[f[0]]
         mujoco.mj_forward(self.model, d)
         self._residual[i] = 0.0
-        return self._observation(np.array([i]))[0]
+        rows = np.array([i])
+        return self._observation(self._state(rows), self.t[rows])[0]
 
     def step_batch(self, actions: np.ndarray):
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
@@ -225,11 +226,11 @@ class ImitationVecEnv:
             mujoco.mj_kinematics(m, d)
         self.t += 1
         with np.errstate(invalid="ignore", over="ignore"):
-            qvel = np.stack([d.qvel for d in self.datas])
-            qpos = np.stack([d.qpos for d in self.datas])
+            state = self._state()
+            qpos, qvel = state[0], state[1]
             unstable = resets | ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > 1e3)
-            reward, info = self._reward()
-            obs = self._observation()
+            reward, info = self._reward(state)
+            obs = self._observation(state, self.t)
         err = info["joint_error"]
         sunk = qpos[:, 2] < self.ref.min_root_height - cfg.fall_height
         terminated = unstable | fallen | (err > cfg.max_joint_error) | sunk
@@ -265,10 +266,13 @@ class ImitationVecEnv:
         quat = np.stack([d.xquat[ids] for d in datas])
         return qpos, qvel, pos, quat
 
-    def _observation(self, rows: np.ndarray | None = None) -> np.ndarray:
+    def observe(self) -> np.ndarray:
+        """Observations [N, obs_dim] of the current states."""
+        return self._observation(self._state(), self.t)
+
+    def _observation(self, state: tuple, t: np.ndarray) -> np.ndarray:
         ref = self.ref
-        t = self.t if rows is None else self.t[rows]
-        qpos, qvel, _, _ = self._state(rows)
+        qpos, qvel, _, _ = state
         heading = frames.yaw(qpos[:, 3:7])
         f_next, shift = ref.index(t + 1)
         rq, rv = ref.qpos[f_next], ref.qvel[f_next]
@@ -283,10 +287,10 @@ class ImitationVecEnv:
         )
         return np.concatenate(parts, axis=1).astype(np.float32)
 
-    def _reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def _reward(self, state: tuple) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         ref, k = self.ref, self.cfg.reward
         f, shift = ref.index(self.t)
-        qpos, qvel, pos, quat = self._state()
+        qpos, qvel, pos, quat = state
         rq, rv = ref.qpos[f], ref.qvel[f]
         heading = frames.yaw(qpos[:, 3:7])
         local = frames.local_quats(quat, self.parent_index)
