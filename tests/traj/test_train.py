@@ -91,7 +91,7 @@ def test_cli_eval_json_and_plot(trained, tmp_path, capsys):
     assert traj_main(["plot", "--scene", "eth", "--run", str(out), "--samples", "4", "--windows", "2",
                       "--data", str(root / "eth"), "-o", str(png)]) == 0
     assert png.stat().st_size > 1000
-    assert traj_main(["eval", "--scene", "eth", "--run", str(tmp_path / "missing")]) == 1
+    assert traj_main(["eval", "--scene", "eth", "--run", str(tmp_path / "missing"), "--data", str(root / "eth")]) == 1
     assert "no such run folder" in capsys.readouterr().err
 
 
