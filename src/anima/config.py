@@ -22,6 +22,11 @@ from anima.errors import ConfigError
 C = TypeVar("C")
 
 
+def option(default: Any, help: str, **kw: Any) -> Any:
+    """A config field with its ``--flag`` help text (``kw`` goes to ``dataclasses.field``)."""
+    return dataclasses.field(default=default, metadata={"help": help}, **kw)
+
+
 def field_help(cls: type, name: str) -> str:
     for f in dataclasses.fields(cls):
         if f.name == name:

@@ -8,54 +8,52 @@ depth 4. Short CPU runs override the batch, epochs and policy lr (see ``experime
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
+from anima.config import option
 from anima.errors import ConfigError
 
 METHODS = ("transform2act", "no-gnn", "random-search")
 
-
-def _f(default: Any, help: str) -> Any:
-    return field(default=default, metadata={"help": help})
 
 
 @dataclass(frozen=True)
 class DesignConfig:
     """A design-optimisation run."""
 
-    env: str = _f("locomotion-2d", "design env: locomotion-2d, locomotion-3d, swimmer or gap-crosser")
-    method: str = _f("transform2act", "transform2act, no-gnn (ablation) or random-search (baseline)")
-    seed: int = _f(0, "seed for init, sampling, resets and random designs")
-    iterations: int = _f(100, "PPO iterations in total (random-search: split over the population)")
-    minutes: float = _f(0.0, "wall-clock budget in minutes summed over resumes (0 = none)")
+    env: str = option("locomotion-2d", "design env: locomotion-2d, locomotion-3d, swimmer or gap-crosser")
+    method: str = option("transform2act", "transform2act, no-gnn (ablation) or random-search (baseline)")
+    seed: int = option(0, "seed for init, sampling, resets and random designs")
+    iterations: int = option(100, "PPO iterations in total (random-search: split over the population)")
+    minutes: float = option(0.0, "wall-clock budget in minutes summed over resumes (0 = none)")
     # episode
-    skeleton_steps: int = _f(5, "N_s: skeleton-transform steps per episode")
-    attribute_steps: int = _f(1, "N_z: attribute-transform steps per episode")
-    max_exec_steps: int = _f(200, "execution steps per episode (25 Hz control: 8 s)")
+    skeleton_steps: int = option(5, "N_s: skeleton-transform steps per episode")
+    attribute_steps: int = option(1, "N_z: attribute-transform steps per episode")
+    max_exec_steps: int = option(200, "execution steps per episode (25 Hz control: 8 s)")
     # PPO
-    steps_per_iteration: int = _f(50_000, "env steps per PPO iteration (all stages)")
-    num_workers: int = _f(0, "rollout processes (0 = one per core, 1 = in-process)")
-    envs_per_worker: int = _f(16, "envs stepped together per worker (batched GNN forward)")
-    gamma: float = _f(0.995, "discount factor")
-    gae_lambda: float = _f(0.95, "GAE lambda")
-    epochs: int = _f(10, "PPO epochs per iteration")
-    minibatch_size: int = _f(2048, "samples per gradient step")
-    policy_lr: float = _f(5e-5, "Adam lr of the three sub-policies")
-    value_lr: float = _f(3e-4, "Adam lr of the value GNN")
-    clip: float = _f(0.2, "PPO ratio clip")
-    max_grad_norm: float = _f(0.5, "gradient-norm clip per parameter group (0 = off)")
+    steps_per_iteration: int = option(50_000, "env steps per PPO iteration (all stages)")
+    num_workers: int = option(0, "rollout processes (0 = one per core, 1 = in-process)")
+    envs_per_worker: int = option(16, "envs stepped together per worker (batched GNN forward)")
+    gamma: float = option(0.995, "discount factor")
+    gae_lambda: float = option(0.95, "GAE lambda")
+    epochs: int = option(10, "PPO epochs per iteration")
+    minibatch_size: int = option(2048, "samples per gradient step")
+    policy_lr: float = option(5e-5, "Adam lr of the three sub-policies")
+    value_lr: float = option(3e-4, "Adam lr of the value GNN")
+    clip: float = option(0.2, "PPO ratio clip")
+    max_grad_norm: float = option(0.5, "gradient-norm clip per parameter group (0 = off)")
     # networks
-    gnn: tuple[int, ...] = _f((64, 64, 64), "GraphConv widths (input layer to the first width)")
-    jsmlp: tuple[int, ...] = _f((128, 128), "shared tanh layers before each joint-specialised output")
-    value_hidden: tuple[int, ...] = _f((512, 256), "value MLP after the GNN readout")
-    control_log_std: float = _f(0.0, "initial log-std of motor controls (learned)")
-    attr_log_std: float = _f(-2.3, "initial log-std of attribute changes (learned)")
+    gnn: tuple[int, ...] = option((64, 64, 64), "GraphConv widths (input layer to the first width)")
+    jsmlp: tuple[int, ...] = option((128, 128), "shared tanh layers before each joint-specialised output")
+    value_hidden: tuple[int, ...] = option((512, 256), "value MLP after the GNN readout")
+    control_log_std: float = option(0.0, "initial log-std of motor controls (learned)")
+    attr_log_std: float = option(-2.3, "initial log-std of attribute changes (learned)")
     # random graph search
-    population: int = _f(4, "random-search: random designs, each trained with its own PPO controller")
+    population: int = option(4, "random-search: random designs, each trained with its own PPO controller")
     # compute
-    torch_threads: int = _f(1, "torch threads for the update (1 on shared cores)")
-    checkpoint_every: int = _f(5, "checkpoint every N iterations (and at the end)")
+    torch_threads: int = option(1, "torch threads for the update (1 on shared cores)")
+    checkpoint_every: int = option(5, "checkpoint every N iterations (and at the end)")
 
     def __post_init__(self) -> None:
         from anima.design.envs import env_names

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import field
 
+from anima.config import option
 from anima.errors import ConfigError
 
 MODELS = ("cvae", "dsf", "dlow")
@@ -19,37 +19,34 @@ MODEL_DEFAULTS = {
 }
 
 
-def _f(default, help_text: str):
-    return field(default=default, metadata={"help": help_text})
-
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything ``anima forecast train`` needs; fields left ``None`` take the model's default."""
 
-    dataset: str = _f("humaneva", "humaneva | cmu")
-    model: str = _f("cvae", "cvae | dsf | dlow")
-    seed: int = _f(0, "random seed (data sampling, init, latents)")
-    epochs: int | None = _f(None, "epochs (cvae 300, dsf/dlow 40)")
-    windows_per_epoch: int = _f(1000, "training windows (contexts) drawn per epoch")
-    batch_size: int | None = _f(None, "contexts per step (cvae 64, dsf/dlow 16)")
-    lr: float | None = _f(None, "Adam learning rate (cvae 1e-3, dsf/dlow 5e-4)")
-    lr_const_frac: float = _f(0.2, "fraction of epochs at constant lr before a linear decay to 0")
-    nz: int = _f(128, "CVAE latent size n_z")
-    hidden: int = _f(128, "GRU hidden size")
-    sampler_mlp: int = _f(32, "width of the DSF/DLow layer feeding the K*n_z heads (keeps checkpoints small)")
-    beta_vae: float = _f(0.01, "CVAE KL weight (0.01 HumanEva-I)")
-    lambda_v: float = _f(1000.0, "CVAE continuity weight on the first predicted pose")
-    num_samples: int = _f(50, "K (DLow maps) or N (DSF budget)")
-    beta: float = _f(1.0, "DLow KL weight")
-    lambda_d: float = _f(50.0, "DLow diversity energy weight")
-    lambda_r: float = _f(2.0, "DLow reconstruction energy weight")
-    sigma_d: float = _f(20.0, "DLow RBF scale sigma_d, meters^2")
-    dpp_scale: float = _f(0.05, "DSF similarity scale k in exp(-k d^2), 1/meters^2")
-    dpp_rho: float = _f(0.9, "DSF quality radius: prior mass inside R")
-    cvae: str | None = _f(None, "frozen CVAE for dsf/dlow: a run dir or checkpoint (default: shipped)")
-    threads: int = _f(1, "torch CPU threads")
-    max_minutes: float | None = _f(None, "stop (after checkpointing) once this much training time is spent")
+    dataset: str = option("humaneva", "humaneva | cmu")
+    model: str = option("cvae", "cvae | dsf | dlow")
+    seed: int = option(0, "random seed (data sampling, init, latents)")
+    epochs: int | None = option(None, "epochs (cvae 300, dsf/dlow 40)")
+    windows_per_epoch: int = option(1000, "training windows (contexts) drawn per epoch")
+    batch_size: int | None = option(None, "contexts per step (cvae 64, dsf/dlow 16)")
+    lr: float | None = option(None, "Adam learning rate (cvae 1e-3, dsf/dlow 5e-4)")
+    lr_const_frac: float = option(0.2, "fraction of epochs at constant lr before a linear decay to 0")
+    nz: int = option(128, "CVAE latent size n_z")
+    hidden: int = option(128, "GRU hidden size")
+    sampler_mlp: int = option(32, "width of the DSF/DLow layer feeding the K*n_z heads (keeps checkpoints small)")
+    beta_vae: float = option(0.01, "CVAE KL weight (0.01 HumanEva-I)")
+    lambda_v: float = option(1000.0, "CVAE continuity weight on the first predicted pose")
+    num_samples: int = option(50, "K (DLow maps) or N (DSF budget)")
+    beta: float = option(1.0, "DLow KL weight")
+    lambda_d: float = option(50.0, "DLow diversity energy weight")
+    lambda_r: float = option(2.0, "DLow reconstruction energy weight")
+    sigma_d: float = option(20.0, "DLow RBF scale sigma_d, meters^2")
+    dpp_scale: float = option(0.05, "DSF similarity scale k in exp(-k d^2), 1/meters^2")
+    dpp_rho: float = option(0.9, "DSF quality radius: prior mass inside R")
+    cvae: str | None = option(None, "frozen CVAE for dsf/dlow: a run dir or checkpoint (default: shipped)")
+    threads: int = option(1, "torch CPU threads")
+    max_minutes: float | None = option(None, "stop (after checkpointing) once this much training time is spent")
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:

@@ -8,9 +8,10 @@ PPO defaults here are the fast profile that fits a 2-core CPU (8k steps per iter
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
+from anima.config import option
 from anima.errors import ConfigError
 from anima.paths import ASSETS
 from anima.rl import PPOConfig
@@ -18,9 +19,6 @@ from anima.sim.imitation import DEFAULT_CLIP, RFC_MODES, ImitationConfig
 
 ASSET_PREFIX = "anima-assets:"  # clips shipped with anima, portable across installs
 
-
-def _f(default, help: str):
-    return field(default=default, metadata={"help": help})
 
 
 def resolve_clip(clip: str) -> str:
@@ -38,29 +36,29 @@ def portable_clip(clip: str) -> str:
 
 @dataclass(frozen=True)
 class ImitateConfig:
-    clip: str = _f(portable_clip(DEFAULT_CLIP), "motion clip to imitate")
-    skeleton: str = _f("", "skeleton file for an AMC clip (default: next to it, else CMU subject 08)")
-    humanoid: str = _f("cmu08", "humanoid preset")
-    rfc: str = _f("implicit", "residual forces: none, implicit or explicit")
-    residual_force_scale: float = _f(100.0, "newtons per unit of residual action")
-    stable_pd: bool = _f(False, "stable PD (Python, per substep) instead of MuJoCo's implicit PD")
-    start_frame: int = _f(0, "first clip frame used (source rate)")
-    end_frame: int = _f(0, "one past the last clip frame used (0 = end)")
-    seed: int = _f(0, "random seed")
-    iterations: int = _f(1000, "PPO iterations (upper bound when --minutes is set)")
-    minutes: float = _f(0.0, "wall-clock budget (0 = run all iterations)")
-    steps_per_iteration: int = _f(8192, "policy steps collected per iteration")
-    num_workers: int = _f(0, "rollout processes (0 = one per core)")
-    envs_per_worker: int = _f(16, "worlds simulated together (batched features) by each worker")
-    epochs: int = _f(5, "PPO epochs per iteration")
-    minibatch_size: int = _f(512, "PPO minibatch")
-    policy_lr: float = _f(2e-4, "policy learning rate")
-    value_lr: float = _f(3e-4, "value learning rate")
-    log_std: float = _f(-2.3, "fixed log standard deviation of the Gaussian policy")
-    gamma: float = _f(0.95, "discount")
-    gae_lambda: float = _f(0.95, "GAE lambda")
-    torch_threads: int = _f(0, "threads for the PPO update (0 = all cores)")
-    checkpoint_every: int = _f(5, "iterations between checkpoints")
+    clip: str = option(portable_clip(DEFAULT_CLIP), "motion clip to imitate")
+    skeleton: str = option("", "skeleton file for an AMC clip (default: next to it, else CMU subject 08)")
+    humanoid: str = option("cmu08", "humanoid preset")
+    rfc: str = option("implicit", "residual forces: none, implicit or explicit")
+    residual_force_scale: float = option(100.0, "newtons per unit of residual action")
+    stable_pd: bool = option(False, "stable PD (Python, per substep) instead of MuJoCo's implicit PD")
+    start_frame: int = option(0, "first clip frame used (source rate)")
+    end_frame: int = option(0, "one past the last clip frame used (0 = end)")
+    seed: int = option(0, "random seed")
+    iterations: int = option(1000, "PPO iterations (upper bound when --minutes is set)")
+    minutes: float = option(0.0, "wall-clock budget (0 = run all iterations)")
+    steps_per_iteration: int = option(8192, "policy steps collected per iteration")
+    num_workers: int = option(0, "rollout processes (0 = one per core)")
+    envs_per_worker: int = option(16, "worlds simulated together (batched features) by each worker")
+    epochs: int = option(5, "PPO epochs per iteration")
+    minibatch_size: int = option(512, "PPO minibatch")
+    policy_lr: float = option(2e-4, "policy learning rate")
+    value_lr: float = option(3e-4, "value learning rate")
+    log_std: float = option(-2.3, "fixed log standard deviation of the Gaussian policy")
+    gamma: float = option(0.95, "discount")
+    gae_lambda: float = option(0.95, "GAE lambda")
+    torch_threads: int = option(0, "threads for the PPO update (0 = all cores)")
+    checkpoint_every: int = option(5, "iterations between checkpoints")
 
     def __post_init__(self) -> None:
         if self.rfc not in RFC_MODES:

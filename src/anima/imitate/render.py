@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from anima.humanoid import HumanoidConfig, build_spec, load_preset
 from anima.imitate.config import ImitateConfig
 from anima.imitate.evaluate import Episode
+from anima.motion.replay import side_view_azimuth
 from anima.sim.render import Renderer, render_frames, write_png, write_video
 
 GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
@@ -38,9 +38,7 @@ def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: f
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
 
-    travel = episode.ref_qpos[-1, :2] - episode.ref_qpos[0, :2]
-    azimuth = float(np.degrees(np.arctan2(travel[1], travel[0]))) + 90.0 if np.linalg.norm(travel) > 0.3 else 90.0
-    renderer = Renderer(model, width, height, azimuth=azimuth, distance=4.5)
+    renderer = Renderer(model, width, height, azimuth=side_view_azimuth(episode.ref_qpos[:, :3]), distance=4.5)
     try:
         count = write_video(out, render_frames(renderer, data, range(len(episode.sim_qpos)), set_state), fps)
         if png is not None:

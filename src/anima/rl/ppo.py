@@ -26,7 +26,7 @@ import math
 import random
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from anima.checkpoint import load_checkpoint, save_checkpoint
-from anima.config import config_to_dict
+from anima.config import config_to_dict, option
 from anima.errors import CheckpointError, ConfigError
 from anima.rl.logger import ScalarLogger
 from anima.rl.policies import GaussianMLPPolicy, Policy
@@ -51,9 +51,6 @@ from anima.rl.rollout import (
 CHECKPOINT_FORMAT = "anima.rl.ppo/1"
 
 
-def _f(default: Any, help: str, **kw: Any) -> Any:
-    return field(default=default, metadata={"help": help}, **kw)
-
 
 # ---------------------------------------------------------------------------------------------------------
 # Config
@@ -63,43 +60,43 @@ class PPOConfig:
     """Every PPO hyperparameter. Defaults: the thesis code's RFC imitation settings."""
 
     # run length
-    iterations: int = _f(100, "PPO iterations to run (total, counting resumed ones)")
-    minutes: float = _f(0.0, "wall-clock budget in minutes, summed over resumes (0 = no limit)")
-    seed: int = _f(0, "seed for network init, sampling noise, env resets and minibatch order")
+    iterations: int = option(100, "PPO iterations to run (total, counting resumed ones)")
+    minutes: float = option(0.0, "wall-clock budget in minutes, summed over resumes (0 = no limit)")
+    seed: int = option(0, "seed for network init, sampling noise, env resets and minibatch order")
     # sampling
-    steps_per_iteration: int = _f(50_000, "env steps collected per iteration, over all envs")
-    num_workers: int = _f(0, "rollout worker processes (0 = one per core; 1 = in this process)")
-    envs_per_worker: int = _f(1, "envs stepped together by each worker")
-    start_method: str = _f("fork", "worker start method: fork (fast start), spawn or forkserver")
-    reset_every_iteration: bool = _f(True, "reset envs at each iteration start (exact resume; episodes cut)")
-    clip_actions: bool = _f(True, "clip actions to the env's finite Box bounds before stepping")
+    steps_per_iteration: int = option(50_000, "env steps collected per iteration, over all envs")
+    num_workers: int = option(0, "rollout worker processes (0 = one per core; 1 = in this process)")
+    envs_per_worker: int = option(1, "envs stepped together by each worker")
+    start_method: str = option("fork", "worker start method: fork (fast start), spawn or forkserver")
+    reset_every_iteration: bool = option(True, "reset envs at each iteration start (exact resume; episodes cut)")
+    clip_actions: bool = option(True, "clip actions to the env's finite Box bounds before stepping")
     # returns
-    gamma: float = _f(0.95, "discount factor")
-    gae_lambda: float = _f(0.95, "GAE lambda")
+    gamma: float = option(0.95, "discount factor")
+    gae_lambda: float = option(0.95, "GAE lambda")
     # update
-    epochs: int = _f(10, "optimisation passes over each batch")
-    minibatch_size: int = _f(2048, "samples per gradient step")
-    policy_lr: float = _f(5e-5, "Adam learning rate of the policy (actor)")
-    value_lr: float = _f(3e-4, "Adam learning rate of the value function (critic)")
-    clip: float = _f(0.2, "PPO ratio clip epsilon")
-    value_clip: float = _f(0.0, "clip value predictions to old +- this (0 = no value clipping)")
-    vf_coef: float = _f(1.0, "value loss weight (own param group, so mostly a gradient-clip scale)")
-    ent_coef: float = _f(0.0, "entropy bonus weight (a fixed log-std has no entropy gradient)")
-    max_grad_norm: float = _f(0.5, "gradient-norm clip applied per group (policy, value); 0 = off")
-    norm_adv: bool = _f(True, "standardise advantages over the batch")
-    target_kl: float = _f(0.0, "stop the epoch loop once approx-KL exceeds this (0 = never)")
+    epochs: int = option(10, "optimisation passes over each batch")
+    minibatch_size: int = option(2048, "samples per gradient step")
+    policy_lr: float = option(5e-5, "Adam learning rate of the policy (actor)")
+    value_lr: float = option(3e-4, "Adam learning rate of the value function (critic)")
+    clip: float = option(0.2, "PPO ratio clip epsilon")
+    value_clip: float = option(0.0, "clip value predictions to old +- this (0 = no value clipping)")
+    vf_coef: float = option(1.0, "value loss weight (own param group, so mostly a gradient-clip scale)")
+    ent_coef: float = option(0.0, "entropy bonus weight (a fixed log-std has no entropy gradient)")
+    max_grad_norm: float = option(0.5, "gradient-norm clip applied per group (policy, value); 0 = off")
+    norm_adv: bool = option(True, "standardise advantages over the batch")
+    target_kl: float = option(0.0, "stop the epoch loop once approx-KL exceeds this (0 = never)")
     # default policy (GaussianMLPPolicy), used when no policy is passed in
-    hidden: tuple[int, ...] = _f((512, 256), "policy MLP hidden sizes")
-    value_hidden: tuple[int, ...] = _f((512, 256), "value MLP hidden sizes")
-    activation: str = _f("relu", "MLP activation: relu, tanh, elu or silu")
-    log_std: float = _f(-2.3, "initial (fixed unless learn_log_std) log standard deviation of actions")
-    learn_log_std: bool = _f(False, "make log-std a learned parameter")
-    normalize_obs: bool = _f(True, "running mean/std observation normalisation")
-    obs_clip: float = _f(5.0, "clip normalised observations to +- this many standard deviations")
+    hidden: tuple[int, ...] = option((512, 256), "policy MLP hidden sizes")
+    value_hidden: tuple[int, ...] = option((512, 256), "value MLP hidden sizes")
+    activation: str = option("relu", "MLP activation: relu, tanh, elu or silu")
+    log_std: float = option(-2.3, "initial (fixed unless learn_log_std) log standard deviation of actions")
+    learn_log_std: bool = option(False, "make log-std a learned parameter")
+    normalize_obs: bool = option(True, "running mean/std observation normalisation")
+    obs_clip: float = option(5.0, "clip normalised observations to +- this many standard deviations")
     # compute, logging and checkpoints
-    torch_threads: int = _f(0, "torch threads for the update (0 = torch default, i.e. all cores)")
-    checkpoint_every: int = _f(10, "save a checkpoint every N iterations (and always at the end)")
-    tensorboard: bool = _f(True, "also write TensorBoard events (CSV is always written)")
+    torch_threads: int = option(0, "torch threads for the update (0 = torch default, i.e. all cores)")
+    checkpoint_every: int = option(10, "save a checkpoint every N iterations (and always at the end)")
+    tensorboard: bool = option(True, "also write TensorBoard events (CSV is always written)")
 
     def __post_init__(self) -> None:
         checks = [

@@ -37,6 +37,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from anima.config import option
 from anima.humanoid import HumanoidConfig, build_humanoid, load_preset, retarget
 from anima.motion import load_motion
 from anima.paths import MOCAP_ASSETS
@@ -64,35 +65,32 @@ DEFAULT_CLIP = str(MOCAP_ASSETS / "02_01.amc")
 DEFAULT_SKELETON = str(MOCAP_ASSETS / "08.asf")
 
 
-def _f(default, help: str):
-    return field(default=default, metadata={"help": help})
-
 
 @dataclass(frozen=True)
 class ImitationConfig:
-    clip: str = _f(DEFAULT_CLIP, "motion clip (ASF/AMC, BVH, DeepMimic)")
-    skeleton: str = _f("", "skeleton file for an AMC clip (default: found next to it, else subject 08)")
-    humanoid: str = _f("cmu08", "humanoid preset the clip is retargeted onto")
-    start_frame: int = _f(0, "first frame of the clip to use (source frame rate)")
-    end_frame: int = _f(0, "one past the last frame to use (0 = to the end)")
-    sim_hz: float = _f(450.0, "physics rate")
-    policy_hz: float = _f(30.0, "policy rate (the reference is resampled to it)")
-    rfc: str = _f("implicit", "residual forces: none, implicit or explicit")
-    residual_force_scale: float = _f(100.0, "newtons (and N m) per unit of residual action")
-    explicit_bodies: tuple[str, ...] = _f((), "bodies for explicit residual forces (default: root and feet)")
-    contact_point_scale: float = _f(0.2, "meters per unit of explicit contact-point action")
-    residual_action: bool = _f(True, "actions are offsets from the next reference pose (AddAct)")
-    stable_pd: bool = _f(False, "stable PD in Python per substep instead of MuJoCo's implicit PD")
-    gain_scale: float = _f(1.0, "multiplier on every PD gain")
-    episode_steps: int = _f(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
-    max_joint_error: float = _f(0.5, "end the episode when the mean joint error exceeds this (m)")
-    contact_termination: bool = _f(True, "end the episode when a body other than the feet touches the ground "
+    clip: str = option(DEFAULT_CLIP, "motion clip (ASF/AMC, BVH, DeepMimic)")
+    skeleton: str = option("", "skeleton file for an AMC clip (default: found next to it, else subject 08)")
+    humanoid: str = option("cmu08", "humanoid preset the clip is retargeted onto")
+    start_frame: int = option(0, "first frame of the clip to use (source frame rate)")
+    end_frame: int = option(0, "one past the last frame to use (0 = to the end)")
+    sim_hz: float = option(450.0, "physics rate")
+    policy_hz: float = option(30.0, "policy rate (the reference is resampled to it)")
+    rfc: str = option("implicit", "residual forces: none, implicit or explicit")
+    residual_force_scale: float = option(100.0, "newtons (and N m) per unit of residual action")
+    explicit_bodies: tuple[str, ...] = option((), "bodies for explicit residual forces (default: root and feet)")
+    contact_point_scale: float = option(0.2, "meters per unit of explicit contact-point action")
+    residual_action: bool = option(True, "actions are offsets from the next reference pose (AddAct)")
+    stable_pd: bool = option(False, "stable PD in Python per substep instead of MuJoCo's implicit PD")
+    gain_scale: float = option(1.0, "multiplier on every PD gain")
+    episode_steps: int = option(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
+    max_joint_error: float = option(0.5, "end the episode when the mean joint error exceeds this (m)")
+    contact_termination: bool = option(True, "end the episode when a body other than the feet touches the ground "
                                          "where the reference keeps it above contact_allowance")
-    contact_allowance: float = _f(0.2, "reference bones lower than this (m) may touch the ground (hands in a "
+    contact_allowance: float = option(0.2, "reference bones lower than this (m) may touch the ground (hands in a "
                                        "cartwheel)")
-    fall_height: float = _f(0.3, "end the episode when the root is this far below the clip's lowest root (m)")
-    ground_clearance: float = _f(0.0, "lowest joint of the reference above the floor (m)")
-    random_start: bool = _f(True, "reference-state initialization at a random frame")
+    fall_height: float = option(0.3, "end the episode when the root is this far below the clip's lowest root (m)")
+    ground_clearance: float = option(0.0, "lowest joint of the reference above the floor (m)")
+    random_start: bool = option(True, "reference-state initialization at a random frame")
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
@@ -206,7 +204,6 @@ class ImitationVecEnv:
             wrench = implicit_residual_wrench(self._residual, root_quat, cfg.residual_force_scale)
         resets = np.zeros(self.num_envs, bool)
         fallen = np.zeros(self.num_envs, bool)
-        f_now, _ = self.ref.index(self.t + 1)
         for i, d in enumerate(self.datas):
             bad_before = d.warning[BAD_QACC].number
             d.qfrc_applied[:] = 0.0
@@ -222,7 +219,7 @@ class ImitationVecEnv:
                 mujoco.mj_step(m, d, nstep=cfg.substeps)
             resets[i] = d.warning[BAD_QACC].number > bad_before  # MuJoCo reset the state after a blow-up
             if cfg.contact_termination and d.ncon:
-                fallen[i] = self._bad_contact(d, f_now[i])
+                fallen[i] = self._bad_contact(d, f_next[i])  # the frame the step lands on
             mujoco.mj_kinematics(m, d)
         self.t += 1
         with np.errstate(invalid="ignore", over="ignore"):

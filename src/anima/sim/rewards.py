@@ -17,34 +17,32 @@ terms by their own weights.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-
-def _f(default: float, help: str) -> float:
-    return field(default=default, metadata={"help": help})
+from anima.config import option
 
 
 @dataclass(frozen=True)
 class RewardConfig:
-    w_pose: float = _f(0.5, "weight of the local body rotation term")
-    w_vel: float = _f(0.0, "weight of the joint velocity term")
-    w_ee: float = _f(0.3, "weight of the end-effector term")
-    w_root_pose: float = _f(0.05, "weight of the root height + tilt term")
-    w_root_vel: float = _f(0.1, "weight of the root velocity term")
-    w_residual: float = _f(0.05, "weight of the residual force regularizer (0 when rfc=none)")
-    w_contact_point: float = _f(0.1, "weight of the contact point regularizer (explicit RFC)")
-    k_pose: float = _f(2.0, "scale of the pose error")
-    k_vel: float = _f(0.005, "scale of the joint velocity error")
-    k_ee: float = _f(20.0, "scale of the end-effector error (m^-2)")
-    k_root_height: float = _f(300.0, "scale of the root height error (m^-2)")
-    k_root_quat: float = _f(300.0, "scale of the root tilt error (rad^-2)")
-    k_root_lin: float = _f(1.0, "scale of the root linear velocity error")
-    k_root_ang: float = _f(0.1, "scale of the root angular velocity error")
-    k_residual: float = _f(1.0, "scale of the normalized residual action (implicit 1, explicit 20)")
-    k_contact_point: float = _f(10.0, "scale of the contact point offsets (explicit RFC)")
-    foot_pose_weight: float = _f(0.2, "per-body factor c_b on foot rotation errors")
+    w_pose: float = option(0.5, "weight of the local body rotation term")
+    w_vel: float = option(0.0, "weight of the joint velocity term")
+    w_ee: float = option(0.3, "weight of the end-effector term")
+    w_root_pose: float = option(0.05, "weight of the root height + tilt term")
+    w_root_vel: float = option(0.1, "weight of the root velocity term")
+    w_residual: float = option(0.05, "weight of the residual force regularizer (0 when rfc=none)")
+    w_contact_point: float = option(0.1, "weight of the contact point regularizer (explicit RFC)")
+    k_pose: float = option(2.0, "scale of the pose error")
+    k_vel: float = option(0.005, "scale of the joint velocity error")
+    k_ee: float = option(20.0, "scale of the end-effector error (m^-2)")
+    k_root_height: float = option(300.0, "scale of the root height error (m^-2)")
+    k_root_quat: float = option(300.0, "scale of the root tilt error (rad^-2)")
+    k_root_lin: float = option(1.0, "scale of the root linear velocity error")
+    k_root_ang: float = option(0.1, "scale of the root angular velocity error")
+    k_residual: float = option(1.0, "scale of the normalized residual action (implicit 1, explicit 20)")
+    k_contact_point: float = option(10.0, "scale of the contact point offsets (explicit RFC)")
+    foot_pose_weight: float = option(0.2, "per-body factor c_b on foot rotation errors")
 
 
 # Every term broadcasts over leading (batch) dimensions and returns an array of rewards in (0, 1].

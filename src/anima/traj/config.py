@@ -7,55 +7,53 @@ to train a scene in minutes. Every deviation is a field, so the thesis sizes are
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-
-def _f(default, help_text: str):
-    return field(default=default, metadata={"help": help_text})
+from anima.config import option
 
 
 @dataclass(frozen=True)
 class ModelConfig:
     """Network sizes. Thesis values in brackets."""
 
-    d_model: int = _f(64, "width of every attention layer and of the time code [thesis 256]")
-    num_heads: int = _f(4, "attention heads [8]")
-    ff_dim: int = _f(128, "feed-forward hidden width [512]")
-    num_layers: int = _f(2, "layers in each encoder/decoder stack [2]")
-    dropout: float = _f(0.1, "dropout everywhere [0.1]")
-    z_dim: int = _f(32, "per-agent latent size [32]")
-    mlp_hidden: tuple[int, ...] = _f((128, 64), "hidden widths of the posterior/output/sampler MLPs [(512, 256)]")
-    agent_aware: bool = _f(True, "agent-aware attention; False = plain attention (the ablation)")
-    traj_scale: float = _f(2.0, "positions are divided by this (meters) [C: 2 for ETH/UCY]")
-    obs_len: int = _f(8, "observed frames, the last is the current one")
-    pred_len: int = _f(12, "predicted frames")
+    d_model: int = option(64, "width of every attention layer and of the time code [thesis 256]")
+    num_heads: int = option(4, "attention heads [8]")
+    ff_dim: int = option(128, "feed-forward hidden width [512]")
+    num_layers: int = option(2, "layers in each encoder/decoder stack [2]")
+    dropout: float = option(0.1, "dropout everywhere [0.1]")
+    z_dim: int = option(32, "per-agent latent size [32]")
+    mlp_hidden: tuple[int, ...] = option((128, 64), "hidden widths of the posterior/output/sampler MLPs [(512, 256)]")
+    agent_aware: bool = option(True, "agent-aware attention; False = plain attention (the ablation)")
+    traj_scale: float = option(2.0, "positions are divided by this (meters) [C: 2 for ETH/UCY]")
+    obs_len: int = option(8, "observed frames, the last is the current one")
+    pred_len: int = option(12, "predicted frames")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """One training stage: 1 = CVAE, 2 = trajectory sampler on the frozen CVAE."""
 
-    scene: str = _f("eth", "left-out scene: eth, hotel, univ, zara1 or zara2")
-    stage: int = _f(1, "1 = CVAE, 2 = DLow-style sampler (needs a stage-1 checkpoint in the run folder)")
-    epochs: int = _f(8, "passes over the training windows [thesis 100 (CVAE), 50 (sampler)]")
-    lr: float = _f(1e-3, "Adam learning rate [1e-4]")
-    lr_decay_every: int = _f(3, "halve the learning rate every this many epochs [10 (CVAE), 5 (sampler)]")
-    agents_per_batch: int = _f(256, "padded agent slots per step (scenes x max agents); many scenes per step")
-    max_train_agents: int = _f(32, "agents kept per training window (random subset) [C: 32]")
-    variety_samples: int = _f(5, "prior samples for the variety loss [C: 20]")
-    num_samples: int = _f(20, "K: samples the stage-2 sampler produces [20]")
-    rotate: bool = _f(True, "random scene rotation in [0, 2 pi) for augmentation")
-    kl_floor: float = _f(2.0, "stage 1: free-bits floor on the per-agent KL [C: clamp_min 2]")
-    sampler_kl_weight: float = _f(0.1, "stage 2: weight of KL(r || prior) [C: 0.1]")
-    sampler_kl_floor: float = _f(10.0, "stage 2: free-bits floor on that KL [C: 10]")
-    diversity_weight: float = _f(20.0, "stage 2: weight of the diversity term [C: 20]")
-    diversity_sigma: float = _f(10.0, "stage 2: sigma_d in exp(-d^2 / sigma_d) [C: 10]")
-    recon_weight: float = _f(5.0, "stage 2: weight of the best-of-K reconstruction [C: 5]")
-    sampler_use_mean: bool = _f(True, "stage 2: z = b, no eps noise [C: train_w_mean]")
-    train_stride: int = _f(3, "use every n-th training window (consecutive windows overlap by 19 of 20 frames)")
-    time_budget_s: float = _f(0.0, "stop the stage after this much training wall-clock (0 = no limit)")
-    checkpoint_every: int = _f(100, "steps between checkpoints (also written at each epoch end)")
-    val_windows: int = _f(100, "validation windows scored after each epoch (0 = skip)")
-    max_steps: int = _f(0, "stop after this many steps in total (0 = no limit); for smoke tests")
-    seed: int = _f(0, "seed of the batch order, augmentation and initialization")
-    threads: int = _f(1, "torch CPU threads")
+    scene: str = option("eth", "left-out scene: eth, hotel, univ, zara1 or zara2")
+    stage: int = option(1, "1 = CVAE, 2 = DLow-style sampler (needs a stage-1 checkpoint in the run folder)")
+    epochs: int = option(8, "passes over the training windows [thesis 100 (CVAE), 50 (sampler)]")
+    lr: float = option(1e-3, "Adam learning rate [1e-4]")
+    lr_decay_every: int = option(3, "halve the learning rate every this many epochs [10 (CVAE), 5 (sampler)]")
+    agents_per_batch: int = option(256, "padded agent slots per step (scenes x max agents); many scenes per step")
+    max_train_agents: int = option(32, "agents kept per training window (random subset) [C: 32]")
+    variety_samples: int = option(5, "prior samples for the variety loss [C: 20]")
+    num_samples: int = option(20, "K: samples the stage-2 sampler produces [20]")
+    rotate: bool = option(True, "random scene rotation in [0, 2 pi) for augmentation")
+    kl_floor: float = option(2.0, "stage 1: free-bits floor on the per-agent KL [C: clamp_min 2]")
+    sampler_kl_weight: float = option(0.1, "stage 2: weight of KL(r || prior) [C: 0.1]")
+    sampler_kl_floor: float = option(10.0, "stage 2: free-bits floor on that KL [C: 10]")
+    diversity_weight: float = option(20.0, "stage 2: weight of the diversity term [C: 20]")
+    diversity_sigma: float = option(10.0, "stage 2: sigma_d in exp(-d^2 / sigma_d) [C: 10]")
+    recon_weight: float = option(5.0, "stage 2: weight of the best-of-K reconstruction [C: 5]")
+    sampler_use_mean: bool = option(True, "stage 2: z = b, no eps noise [C: train_w_mean]")
+    train_stride: int = option(3, "use every n-th training window (consecutive windows overlap by 19 of 20 frames)")
+    time_budget_s: float = option(0.0, "stop the stage after this much training wall-clock (0 = no limit)")
+    checkpoint_every: int = option(100, "steps between checkpoints (also written at each epoch end)")
+    val_windows: int = option(100, "validation windows scored after each epoch (0 = skip)")
+    max_steps: int = option(0, "stop after this many steps in total (0 = no limit); for smoke tests")
+    seed: int = option(0, "seed of the batch order, augmentation and initialization")
+    threads: int = option(1, "torch CPU threads")
