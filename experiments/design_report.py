@@ -20,7 +20,7 @@ from anima.design.envs import env_names
 from anima.design.runs import SHIPPED_DIR, load_run, ship
 from anima.design.train import evaluate_design
 from anima.design.viz import design_picture, learning_curve, plot_curves
-from anima.sim.render import write_png
+from anima.render import write_png
 
 LABELS = {"t2a": "Transform2Act", "rgs": "random graph search", "nognn": "Transform2Act w/o GNN"}
 

@@ -64,7 +64,7 @@ def _render(args: argparse.Namespace) -> int:
     run = load_run(args.run)
     stats = render_design_episode(run.policy, run.cfg, run.design, args.out, width=args.width, height=args.height)
     if args.png:
-        from anima.sim.render import write_png
+        from anima.render import write_png
 
         write_png(args.png, design_picture(run.cfg.env, run.design, args.width, args.height))
     print(f"wrote {args.out}: {stats['frames']} frames, reward {stats['reward']:.1f}, "

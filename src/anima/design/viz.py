@@ -21,7 +21,7 @@ CAMERAS = {"xz": {"azimuth": 90.0, "elevation": -10.0, "distance": 3.0},
 
 
 def _renderer(env: Any, width: int, height: int):
-    from anima.sim.render import Renderer
+    from anima.render import Renderer
 
     cam = CAMERAS[env.spec.world.plane]
     return Renderer(env.sim.model, width=width, height=height, track_body=1, **cam)
@@ -31,7 +31,7 @@ def render_design_episode(policy: Any, cfg: Any, design: Any, out: str | Path, w
                           height: int = 360, seed: int = 0) -> dict[str, float]:
     """Run one deterministic episode of ``design`` and write it to ``out`` (MP4, control rate 25 fps)."""
     from anima.design.envs import DesignEnv
-    from anima.sim.render import write_video
+    from anima.render import write_video
 
     env = DesignEnv(cfg.env, fixed_design=design.to_dict(), max_exec_steps=cfg.max_exec_steps, reset_noise=0.0)
     obs, _ = env.reset(seed=seed)

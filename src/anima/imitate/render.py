@@ -10,7 +10,7 @@ from anima.humanoid import HumanoidConfig, build_spec, load_preset
 from anima.imitate.config import ImitateConfig
 from anima.imitate.evaluate import Episode
 from anima.motion.replay import side_view_azimuth
-from anima.sim.render import Renderer, render_frames, write_png, write_video
+from anima.render import Renderer, render_frames, write_png, write_video
 
 GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from anima.humanoid import build_humanoid, ground, motion_to_qpos
 from anima.motion.motion import Motion
-from anima.sim.render import Renderer, render_frames, write_png, write_video
+from anima.render import Renderer, render_frames, write_png, write_video
 
 
 def side_view_azimuth(root_pos: np.ndarray) -> float:

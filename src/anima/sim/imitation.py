@@ -369,7 +369,7 @@ class ImitationEnv(gym.Env):
         return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), {k: float(v[0]) for k, v in info.items()}
 
     def render(self):
-        from anima.sim.render import Renderer
+        from anima.render import Renderer
 
         if not hasattr(self, "_renderer"):
             self._renderer = Renderer(self.model)

@@ -25,7 +25,7 @@ def _has_pyav():
 
 
 def test_failed_render_leaves_no_file(walk, tmp_path, monkeypatch):
-    import anima.sim.render as render
+    import anima.render as render
 
     def boom(*args, **kwargs):
         raise RuntimeError("encoder died")
