@@ -90,7 +90,7 @@ def _render(args: argparse.Namespace) -> int:
     env = ImitationEnv(cfg.env_config())
     episode = run_episode(policy, env)
     frames = render_episode(cfg, episode, args.out, width=args.width, height=args.height,
-                            side_offset=args.offset, png=args.png)
+                            side_offset=args.offset, png=args.png, camera=args.camera, shadows=args.shadows)
     print(f"wrote {args.out}: {frames} frames ({'fell' if episode.fell else 'tracked the whole clip'})")
     return 0
 
@@ -115,6 +115,7 @@ def _pretrained(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.imitate.config import ImitateConfig
+    from anima.render import add_camera_flags
 
     p = sub.add_parser("imitate", help="train a policy that imitates a clip in physics (PPO + RFC)")
     p.add_argument("clip", nargs="?", default=None, help="clip file (default: the shipped CMU walk)")
@@ -139,6 +140,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--offset", type=float, default=1.0, help="reference shifted sideways (m); 0 = overlaid")
     p.add_argument("--width", type=int, default=480)
     p.add_argument("--height", type=int, default=360)
+    add_camera_flags(p)
     p.set_defaults(func=_render)
 
     p = sub.add_parser("plot", help="learning curves of runs in one PNG")

@@ -9,8 +9,7 @@ import mujoco
 from anima.humanoid import HumanoidConfig, build_spec, load_preset
 from anima.imitate.config import ImitateConfig
 from anima.imitate.evaluate import Episode
-from anima.motion.replay import side_view_azimuth
-from anima.render import Renderer, render_frames, write_png, write_video
+from anima.render import Renderer, add_stage, camera_azimuth, render_frames, write_png, write_video
 
 GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
 
@@ -22,12 +21,15 @@ def scene_with_ghost(cfg: ImitateConfig) -> tuple[mujoco.MjModel, int]:
     spec = build_spec(skeleton, HumanoidConfig(actuators=False))
     nq = spec.compile().nq
     build_spec(skeleton, HumanoidConfig(actuators=False, rgba=GHOST_RGBA, floor=False), prefix="ref_", spec=spec)
+    add_stage(spec)
     return spec.compile(), nq
 
 
 def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: float = 30.0, width: int = 480,
-                   height: int = 360, side_offset: float = 0.0, png: str | Path | None = None) -> int:
-    """Write the episode as an MP4 (reference shifted ``side_offset`` meters sideways, 0 = overlaid)."""
+                   height: int = 360, side_offset: float = 0.0, png: str | Path | None = None,
+                   camera: str = "side", shadows: bool | None = None) -> int:
+    """Write the episode as an MP4 (reference shifted ``side_offset`` meters sideways, 0 = overlaid;
+    ``camera``: side, front or track), with the clip name and frame counter in the corner."""
     model, nq = scene_with_ghost(cfg)
     data = mujoco.MjData(model)
 
@@ -38,9 +40,12 @@ def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: f
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
 
-    renderer = Renderer(model, width, height, azimuth=side_view_azimuth(episode.ref_qpos[:, :3]), distance=4.5)
+    renderer = Renderer(model, width, height, azimuth=camera_azimuth(camera, episode.ref_qpos[:, :3]), distance=4.5,
+                        follow_heading=camera == "track", shadows=shadows)
+    label = Path(cfg.clip).stem
     try:
-        count = write_video(out, render_frames(renderer, data, range(len(episode.sim_qpos)), set_state), fps)
+        frames = render_frames(renderer, data, range(len(episode.sim_qpos)), set_state, label=label)
+        count = write_video(out, frames, fps)
         if png is not None:
             set_state(len(episode.sim_qpos) // 2)
             write_png(png, renderer.render(data))

@@ -44,7 +44,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     out = args.output
     if out is None and args.png is None:
         raise FileNotFoundError("give -o OUT.mp4 and/or --png OUT.png")
-    stats = replay(m, out, fps=args.fps, width=args.width, height=args.height, png=args.png)
+    stats = replay(m, out, fps=args.fps, width=args.width, height=args.height, png=args.png, camera=args.camera,
+                   shadows=args.shadows)
     where = ", ".join(str(p) for p in (out, args.png) if p)
     print(f"wrote {where}: {stats['frames']} frames at {args.width}x{args.height}, "
           f"{stats['render_fps']:.1f} frames/s rendered")
@@ -52,6 +53,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from anima.render import add_camera_flags
+
     p = sub.add_parser("info", help="print a clip's frames, fps, duration, joints, DoFs")
     p.add_argument("path", nargs="?", help="motion file (.amc, .bvh, DeepMimic .txt); default: shipped CMU walk")
     p.add_argument("--skeleton", help="ASF for an AMC, or a DeepMimic character file")
@@ -65,4 +68,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, default=30.0, help="video frame rate (the clip is resampled)")
     p.add_argument("--width", type=int, default=320)
     p.add_argument("--height", type=int, default=240)
+    add_camera_flags(p)
     p.set_defaults(func=cmd_replay)

@@ -2,32 +2,25 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from anima.humanoid import build_humanoid, ground, motion_to_qpos
+from anima.humanoid import build_spec, ground, motion_to_qpos
 from anima.motion.motion import Motion
-from anima.render import Renderer, render_frames, write_png, write_video
+from anima.render import Renderer, add_stage, camera_azimuth, render_frames, write_png, write_video
 
 
-def side_view_azimuth(root_pos: np.ndarray) -> float:
-    """Camera azimuth (degrees) looking at the clip's overall travel direction from its left side."""
-    travel = root_pos[-1, :2] - root_pos[0, :2]
-    if np.linalg.norm(travel) < 0.3:
-        return 90.0
-    return float(np.degrees(np.arctan2(travel[1], travel[0]))) + 90.0
-
-
-def replay(motion: Motion, out: str | Path, fps: float = 30.0, width: int = 320, height: int = 240,
-           png: str | Path | None = None) -> dict:
-    """Render ``motion`` resampled to ``fps``. Returns frame count and rendering speed."""
-    import time
-
+def replay(motion: Motion, out: str | Path | None, fps: float = 30.0, width: int = 320, height: int = 240,
+           png: str | Path | None = None, camera: str = "side", shadows: bool | None = None) -> dict:
+    """Render ``motion`` resampled to ``fps`` (``camera``: side, front or track). Returns frame count and
+    rendering speed."""
     motion = ground(motion.resample(fps), clearance=0.04)
-    humanoid = build_humanoid(motion.skeleton)
-    model = humanoid.model
+    spec = build_spec(motion.skeleton)
+    add_stage(spec)
+    model = spec.compile()
     data = mujoco.MjData(model)
     qpos = motion_to_qpos(motion)
 
@@ -36,10 +29,11 @@ def replay(motion: Motion, out: str | Path, fps: float = 30.0, width: int = 320,
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)  # the tracking camera looks at the subtree center of mass
 
-    renderer = Renderer(model, width, height, azimuth=side_view_azimuth(motion.root_pos))
+    renderer = Renderer(model, width, height, azimuth=camera_azimuth(camera, motion.root_pos),
+                        follow_heading=camera == "track", shadows=shadows)
     try:
         start = time.perf_counter()
-        frames = render_frames(renderer, data, range(motion.num_frames), set_state)
+        frames = render_frames(renderer, data, range(motion.num_frames), set_state, label=motion.name)
         count = write_video(out, frames, fps) if out else sum(1 for _ in frames)
         elapsed = time.perf_counter() - start
         if png is not None:
@@ -48,4 +42,4 @@ def replay(motion: Motion, out: str | Path, fps: float = 30.0, width: int = 320,
     finally:
         renderer.close()
     return {"frames": count, "seconds": elapsed, "render_fps": count / max(elapsed, 1e-9),
-            "height_range": float(np.ptp(qpos[:, 2]))}
+            "height_range": float(np.ptp(qpos[:, 2])), "shadows": renderer.shadows}
