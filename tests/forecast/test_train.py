@@ -49,8 +49,8 @@ def test_resume_continues_identically(tmp_path):
     assert first.epochs_done == 1
     res = train(cfg, tmp_path / "split", resume=True, data=data)
     assert res.epochs_done == 3
-    a = Forecaster.load(tmp_path / "straight").cvae.state_dict()
-    b = Forecaster.load(tmp_path / "split").cvae.state_dict()
+    a = Forecaster.load(tmp_path / "straight" / "checkpoint.pt").cvae.state_dict()
+    b = Forecaster.load(tmp_path / "split" / "checkpoint.pt").cvae.state_dict()
     for key in a:
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
 

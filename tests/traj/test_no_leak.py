@@ -41,7 +41,7 @@ def test_forecaster_sees_only_observed_frames(synthetic_scene):
     np.testing.assert_array_equal(np.sort(seen.reshape(len(seen), -1), axis=0),
                                   np.sort(expected.reshape(len(expected), -1), axis=0))
     # forecasts do not depend on the future at all: poison it (huge values) and forecast again
-    rec2 = Recorder(model)
+    rec2 = Recorder(Forecast(model.model, None))  # a fresh forecaster repeats the same noise
     evaluate(rec2, [_poisoned(w, 1e6) for w in windows], k=3)
     for a, b in zip(rec.outputs, rec2.outputs, strict=True):
         assert torch.equal(a, b)

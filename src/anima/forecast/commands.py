@@ -67,12 +67,13 @@ def _eval(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     fc, where = _load(args)
     data = load_dataset(args.dataset)
-    res = evaluate(fc, data, k=args.samples, seed=args.seed)
+    res = evaluate(fc, data, k=args.samples, seed=args.seed, split=args.split)
     if args.json:
         print(
             json.dumps(
                 {
                     **res.metrics,
+                    "split": args.split,
                     "samples": args.samples,
                     "windows": res.windows,
                     "sample_seconds": res.sample_seconds,
@@ -81,7 +82,7 @@ def _eval(args: argparse.Namespace) -> int:
             )
         )
     else:
-        print(f"{args.dataset} {args.model} ({where}), K={args.samples}, {res.windows} windows")
+        print(f"{args.dataset} {args.model} ({where}), K={args.samples}, {res.windows} {args.split} windows")
         for key, val in res.metrics.items():
             print(f"  {key.upper():6s} {val:.3f}")
         print(
@@ -145,8 +146,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last epoch")
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="APD, ADE, FDE, MMADE, MMFDE on the test windows")
+    p = sub.add_parser("eval", help="APD, ADE, FDE, MMADE, MMFDE on the test (or validation) windows")
     _common(p)
+    p.add_argument("--split", choices=("test", "val"), default="test",
+                   help="val: the validation windows carved out of the training data (make choices there)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
 

@@ -11,13 +11,13 @@ MODELS = ("cvae", "dsf", "dlow")
 DATASETS = ("humaneva", "cmu")
 
 # Per-model defaults for the fields left at None. Epoch counts are sized to ~20-30 min on one CPU thread
-# (the authors' 500 epochs took ~1 h (CVAE) and ~5 h (DLow) in float64 here, ANCHORS.md).
+# (the authors' 500 epochs took ~1 h (CVAE) and ~5 h (DLow) in float64 here, ANCHORS.md). The samplers use
+# the authors' lr 1e-4 doubled for the short budget: 5e-4 saturated their tanh layer (issue 11).
 MODEL_DEFAULTS = {
-    "cvae": {"epochs": 300, "batch_size": 64, "lr": 1e-3},
-    "dlow": {"epochs": 40, "batch_size": 16, "lr": 5e-4},
-    "dsf": {"epochs": 40, "batch_size": 16, "lr": 5e-4},
+    "cvae": {"epochs": 300, "batch_size": 64, "lr": 1e-3, "val_every": 10},
+    "dlow": {"epochs": 40, "batch_size": 16, "lr": 2e-4, "val_every": 1},
+    "dsf": {"epochs": 40, "batch_size": 16, "lr": 2e-4, "val_every": 1},
 }
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +34,9 @@ class TrainConfig:
     lr_const_frac: float = option(0.2, "fraction of epochs at constant lr before a linear decay to 0")
     nz: int = option(128, "CVAE latent size n_z")
     hidden: int = option(128, "GRU hidden size")
-    sampler_mlp: int = option(32, "width of the DSF/DLow layer feeding the K*n_z heads (keeps checkpoints small)")
+    dec_mlp: tuple[int, ...] = option((256,), "CVAE per-step decoder MLP widths (authors: 300,200)")
+    residual: bool = option(True, "CVAE decoder predicts pose changes (--no-residual: poses, as the authors)")
+    sampler_mlp: tuple[int, ...] = option((256,), "DSF/DLow MLP widths before the K*n_z heads (authors: 1024,512)")
     beta_vae: float = option(0.01, "CVAE KL weight (0.01 HumanEva-I)")
     lambda_v: float = option(1000.0, "CVAE continuity weight on the first predicted pose")
     num_samples: int = option(50, "K (DLow maps) or N (DSF budget)")
@@ -47,15 +49,20 @@ class TrainConfig:
     cvae: str | None = option(None, "frozen CVAE for dsf/dlow: a run dir or checkpoint (default: shipped)")
     threads: int = option(1, "torch CPU threads")
     max_minutes: float | None = option(None, "stop (after checkpointing) once this much training time is spent")
+    val_every: int | None = option(None, "epochs between validation passes (cvae 10, dsf/dlow 1)")
+    val_windows: int = option(64, "validation windows scored per pass (spread over the validation split)")
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ConfigError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)}")
         if self.dataset not in DATASETS:
             raise ConfigError(f"unknown dataset {self.dataset!r}; valid: {', '.join(DATASETS)}")
-        for name in ("windows_per_epoch", "nz", "hidden", "sampler_mlp", "threads"):
+        for name in ("windows_per_epoch", "nz", "hidden", "threads", "val_windows"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1")
+        for name in ("dec_mlp", "sampler_mlp"):
+            if not getattr(self, name) or min(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must list positive widths, got {getattr(self, name)!r}")
         if self.num_samples < 2:
             raise ConfigError("num_samples must be >= 2")
 

@@ -8,6 +8,11 @@ HumanEva-I protocol (PROTOCOLS.md): VideoPose3D ``data_3d_humaneva15.npz``; trai
 ``S3 Walking 1 chunk4``; sequences shorter than one window dropped; 15 -> 60 frames at 60 Hz; test windows
 start every ``t_his`` frames (190 windows). Training windows are drawn uniformly over all valid start frames
 of all training sequences.
+
+Validation (every dataset, :func:`carve_validation`): the last ``VAL_FRACTION`` of the frames (at least one
+window) of every training sequence at least two windows long is cut off and becomes the validation split,
+with windows every ``VAL_STRIDE`` frames. Train and validation frames never overlap, and the test split is
+untouched, so every choice (hyperparameters, checkpoints, stopping) can be made without the test windows.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ HUMANEVA_EXCLUDED = {
     ("Train/S3", "Walking 1 chunk2"),
     ("Validate/S3", "Walking 1 chunk4"),
 }
+VAL_FRACTION = 0.25
+VAL_STRIDE = 5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,12 +110,15 @@ class MotionData:
         train: list of ``[T_i, V]`` training sequences (each ``T_i >= t_total``).
         test_windows: ``[N, t_total, V]`` evaluation windows.
         test_names: ``N`` labels ``"<sequence> @<start frame>"``.
+        val_windows, val_names: the same for the validation split carved out of the training sequences.
     """
 
     spec: DatasetSpec
     train: list[np.ndarray]
     test_windows: np.ndarray
     test_names: list[str]
+    val_windows: np.ndarray
+    val_names: list[str]
 
     def __post_init__(self) -> None:
         t = self.spec.t_total
@@ -135,22 +145,52 @@ def windows(seq: np.ndarray, length: int, stride: int) -> np.ndarray:
     return np.stack([seq[s : s + length] for s in starts]) if len(starts) else np.zeros((0, length, seq.shape[1]))
 
 
-def build_motion_data(spec: DatasetSpec, train: dict[str, np.ndarray], test: dict[str, np.ndarray]) -> MotionData:
-    """Pose-vector sequences (``name -> [T, V]``) -> :class:`MotionData` with the protocol's test windows.
+def carve_validation(
+    spec: DatasetSpec, train: dict[str, np.ndarray]
+) -> tuple[dict[str, np.ndarray], dict[str, tuple[int, np.ndarray]]]:
+    """Split every training sequence of at least two windows into a head (train) and a tail (validation).
 
-    Sequences shorter than ``spec.t_total`` are dropped; test windows start every ``spec.t_his`` frames.
+    The tail is the last ``max(t_total, round(VAL_FRACTION * T))`` frames. Returns (train sequences,
+    validation ``name -> (first frame, tail)``); shorter sequences stay whole in train.
     """
     t = spec.t_total
-    train_seqs = [v for v in train.values() if len(v) >= t]
+    head, tail = {}, {}
+    for name, seq in train.items():
+        if len(seq) < 2 * t:
+            head[name] = seq
+            continue
+        cut = len(seq) - max(t, round(VAL_FRACTION * len(seq)))
+        head[name], tail[name] = seq[:cut], (cut, seq[cut:])
+    return head, tail
+
+
+def _windows_of(
+    spec: DatasetSpec, seqs: dict[str, tuple[int, np.ndarray]], stride: int
+) -> tuple[np.ndarray, list[str]]:
+    """Windows every ``stride`` frames of ``name -> (first frame, [T, V])`` and their labels."""
+    t = spec.t_total
     wins, names = [], []
-    for name, seq in test.items():
+    for name, (first, seq) in seqs.items():
         if len(seq) < t:
             continue
-        w = windows(seq, t, spec.t_his)
+        w = windows(seq, t, stride)
         wins.append(w)
-        names += [f"{name} @{i * spec.t_his}" for i in range(len(w))]
-    test_windows = np.concatenate(wins).astype(np.float32) if wins else np.zeros((0, t, spec.pose_dim), np.float32)
-    return MotionData(spec, train_seqs, test_windows, names)
+        names += [f"{name} @{first + i * stride}" for i in range(len(w))]
+    out = np.concatenate(wins).astype(np.float32) if wins else np.zeros((0, t, spec.pose_dim), np.float32)
+    return out, names
+
+
+def build_motion_data(spec: DatasetSpec, train: dict[str, np.ndarray], test: dict[str, np.ndarray]) -> MotionData:
+    """Pose-vector sequences (``name -> [T, V]``) -> :class:`MotionData` with test and validation windows.
+
+    Sequences shorter than ``spec.t_total`` are dropped; test windows start every ``spec.t_his`` frames;
+    the validation split is carved out of ``train`` (:func:`carve_validation`).
+    """
+    head, tail = carve_validation(spec, train)
+    train_seqs = [v for v in head.values() if len(v) >= spec.t_total]
+    test_windows, test_names = _windows_of(spec, {k: (0, v) for k, v in test.items()}, spec.t_his)
+    val_windows, val_names = _windows_of(spec, tail, VAL_STRIDE)
+    return MotionData(spec, train_seqs, test_windows, test_names, val_windows, val_names)
 
 
 def load_humaneva(path: str | Path | None = None) -> MotionData:
@@ -193,6 +233,13 @@ def load_dataset(name: str) -> MotionData:
 
         return load_cmu()
     raise ValueError(f"unknown dataset {name!r}; valid: humaneva, cmu")
+
+
+def split_windows(data: MotionData, split: str) -> np.ndarray:
+    """The ``[N, t_total, V]`` windows of ``split`` ('val' or 'test')."""
+    if split not in ("val", "test"):
+        raise ValueError(f"unknown split {split!r}; valid: val, test")
+    return data.val_windows if split == "val" else data.test_windows
 
 
 def split_window(window: np.ndarray, t_his: int) -> tuple[np.ndarray, np.ndarray]:

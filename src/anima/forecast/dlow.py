@@ -13,7 +13,12 @@ import dataclasses
 import torch
 from torch import nn
 
-from anima.forecast.cvae import check_motion
+from anima.forecast.cvae import check_motion, mlp
+
+
+def mlp_widths(widths: int | tuple[int, ...]) -> tuple[int, ...]:
+    """Hidden widths as a tuple (checkpoints written before issue 11 stored one int)."""
+    return (widths,) if isinstance(widths, int) else tuple(widths)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,8 +31,11 @@ class DLowArch:
     """Number of maps K."""
     hidden: int = 128
     """GRU hidden size over the past."""
-    mlp: int = 128
-    """Width of the layer feeding the A and b heads."""
+    mlp: tuple[int, ...] = (256,)
+    """Hidden widths (tanh) between the GRU and the A and b heads (authors: (1024, 512))."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mlp", mlp_widths(self.mlp))
 
 
 class DLowQNet(nn.Module):
@@ -37,15 +45,14 @@ class DLowQNet(nn.Module):
         super().__init__()
         self.arch = arch
         self.rnn = nn.GRU(arch.pose_dim, arch.hidden, batch_first=True)
-        self.body = nn.Sequential(nn.Linear(arch.hidden, arch.mlp), nn.Tanh())
-        self.head_a = nn.Linear(arch.mlp, arch.k * arch.nz)
-        self.head_b = nn.Linear(arch.mlp, arch.k * arch.nz)
+        self.body = mlp((arch.hidden, *arch.mlp))
+        self.head_a = nn.Linear(arch.mlp[-1], arch.k * arch.nz)
+        self.head_b = nn.Linear(arch.mlp[-1], arch.k * arch.nz)
         # Start near K independent prior-like maps: a ~ 1, b spread out. All-equal b would give K identical
-        # samples, where the diversity energy has zero gradient (a symmetric saddle).
+        # samples, where the diversity energy has zero gradient (a symmetric saddle). The head weights keep
+        # their default scale: shrinking them made the maps start (and stay) blind to the context.
         gen = torch.Generator().manual_seed(init_seed)
         with torch.no_grad():
-            for head in (self.head_a, self.head_b):
-                head.weight.mul_(0.1)
             self.head_a.bias.fill_(1.0)
             self.head_b.bias.copy_(0.5 * torch.randn(arch.k * arch.nz, generator=gen))
 

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from anima.forecast.cvae import check_motion
+from anima.forecast.cvae import check_motion, mlp
+from anima.forecast.dlow import mlp_widths
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,7 +26,11 @@ class DSFArch:
     n: int = 50
     """Sampling budget N (codes per context)."""
     hidden: int = 128
-    mlp: int = 128
+    mlp: tuple[int, ...] = (256,)
+    """Hidden widths (tanh) between the GRU and the code head."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mlp", mlp_widths(self.mlp))
 
 
 class DSFNet(nn.Module):
@@ -35,12 +40,12 @@ class DSFNet(nn.Module):
         super().__init__()
         self.arch = arch
         self.rnn = nn.GRU(arch.pose_dim, arch.hidden, batch_first=True)
-        self.body = nn.Sequential(nn.Linear(arch.hidden, arch.mlp), nn.Tanh())
-        self.head = nn.Linear(arch.mlp, arch.n * arch.nz)
-        # Start from N fixed prior draws (so the ground set starts as N random CVAE samples).
+        self.body = mlp((arch.hidden, *arch.mlp))
+        self.head = nn.Linear(arch.mlp[-1], arch.n * arch.nz)
+        # Start from N prior draws (so the ground set starts as N random CVAE samples); the head weights keep
+        # their default scale so the codes depend on the context from the start.
         gen = torch.Generator().manual_seed(init_seed)
         with torch.no_grad():
-            self.head.weight.mul_(0.1)
             self.head.bias.copy_(torch.randn(arch.n * arch.nz, generator=gen))
 
     def forward(self, past: torch.Tensor) -> torch.Tensor:

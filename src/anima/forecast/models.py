@@ -53,9 +53,12 @@ def check_payload(payload: dict[str, Any], path: str | Path) -> dict[str, Any]:
 
 
 def resolve_checkpoint(where: str | Path) -> Path:
-    """A checkpoint file, or ``<run dir>/checkpoint.pt``."""
+    """A checkpoint file, or a run dir's model: ``best.pt`` (lowest validation loss), else ``checkpoint.pt``."""
     where = Path(where)
-    return where / "checkpoint.pt" if where.is_dir() else where
+    if not where.is_dir():
+        return where
+    best = where / "best.pt"
+    return best if best.is_file() else where / "checkpoint.pt"
 
 
 class Forecaster:

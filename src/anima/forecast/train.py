@@ -5,6 +5,11 @@ each, saving ``out_dir/checkpoint.pt`` after every epoch (model, optimizer, RNG 
 training seconds) and appending one JSON line per epoch to ``out_dir/log.jsonl``. A killed run continues
 from its last finished epoch with ``resume=True``; the learning rate is constant for the first
 ``lr_const_frac`` of the epochs, then decays linearly to 0.
+Every ``cfg.val_every`` epochs (and after the last) the model is scored on ``cfg.val_windows`` windows of the
+validation split carved out of the training data (never the test split): the training objective
+(``val_loss``), APD/ADE/FDE/MMADE/MMFDE at ``num_samples`` samples, and for the CVAE the posterior KL and
+active latent dimensions, for DSF/DLow how much the codes move with the context. ``out_dir/best.pt`` keeps
+the weights of the lowest ``val_loss``; that checkpoint is the run's model (:func:`resolve_checkpoint`).
 DSF and DLow train on top of a frozen CVAE (``cfg.cvae``: a run dir or checkpoint; default the shipped one).
 """
 
@@ -29,6 +34,7 @@ from anima.forecast.cvae import CVAEArch, MotionCVAE
 from anima.forecast.data import MotionData, load_dataset
 from anima.forecast.dlow import DLowArch, DLowQNet, dlow_latents
 from anima.forecast.dsf import DSFArch, DSFNet
+from anima.forecast.evaluate import context_spread, evaluate_windows, posterior_usage
 from anima.forecast.losses import (
     cvae_loss,
     diversity_energy,
@@ -38,7 +44,7 @@ from anima.forecast.losses import (
     quality_radius,
     recon_energy,
 )
-from anima.forecast.models import FORMAT, arch_dict, build_cvae, check_payload, resolve_checkpoint
+from anima.forecast.models import FORMAT, Forecaster, arch_dict, build_cvae, check_payload, resolve_checkpoint
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -85,7 +91,8 @@ class _Task:
         self.extra: dict[str, float] = {}
         self.cvae_source: str | None = None
         if cfg.model == "cvae":
-            self.cvae = MotionCVAE(CVAEArch(self.spec.pose_dim, nz=cfg.nz, hidden=cfg.hidden))
+            arch = CVAEArch(self.spec.pose_dim, cfg.nz, cfg.hidden, dec_mlp=tuple(cfg.dec_mlp), residual=cfg.residual)
+            self.cvae = MotionCVAE(arch)
             self.net = self.cvae
             return
         src = resolve_checkpoint(cfg.cvae) if cfg.cvae else default_cvae_path(cfg.dataset)
@@ -101,21 +108,29 @@ class _Task:
         nz = self.cvae.nz
         if cfg.model == "dlow":
             self.net = DLowQNet(
-                DLowArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, cfg.sampler_mlp), cfg.seed
+                DLowArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, tuple(cfg.sampler_mlp)), cfg.seed
             )
         else:
-            self.net = DSFNet(DSFArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, cfg.sampler_mlp), cfg.seed)
+            arch = DSFArch(self.spec.pose_dim, nz, cfg.num_samples, cfg.hidden, tuple(cfg.sampler_mlp))
+            self.net = DSFNet(arch, cfg.seed)
             self.extra = {"radius": quality_radius(nz, cfg.dpp_rho), "dpp_scale": cfg.dpp_scale}
 
-    def loss(self, batch: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss(self, batch: torch.Tensor, noise: torch.Generator | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+        """The training objective on ``batch``; with a ``noise`` generator (validation) the CVAE decodes its
+        posterior mean and DLow draws eps from ``noise``, leaving the training RNG untouched."""
         cfg, t_his, t_pred = self.cfg, self.spec.t_his, self.spec.t_pred
         past, future = batch[:, :t_his], batch[:, t_his:]
         if cfg.model == "cvae":
-            recon, mu, logvar = self.cvae(past, future)
+            if noise is None:
+                recon, mu, logvar = self.cvae(past, future)
+            else:
+                h_x = self.cvae.encode_past(past)
+                mu, logvar = self.cvae.posterior(h_x, future)
+                recon = self.cvae.decode(h_x, mu, past[:, -1], future.shape[1])
             return cvae_loss(recon, future, past[:, -1], mu, logvar, cfg.beta_vae, cfg.lambda_v)
         if cfg.model == "dlow":
             a, b = self.net(past)
-            z = dlow_latents(a, b, torch.randn(past.shape[0], self.cvae.nz))
+            z = dlow_latents(a, b, torch.randn(past.shape[0], self.cvae.nz, generator=noise))
             x = self.cvae.decode_many(past, z, t_pred)
             kl, e_d, e_r = dlow_kl(a, b), diversity_energy(x, cfg.sigma_d), recon_energy(x, future)
             loss = cfg.beta * kl + cfg.lambda_d * e_d + cfg.lambda_r * e_r
@@ -143,6 +158,30 @@ class _Task:
             out["state"] = self.net.state_dict()
         return out
 
+    @torch.no_grad()
+    def validate(self, windows: np.ndarray) -> dict[str, float]:
+        """The ``val_*`` scores of the module docstring on ``windows [N, t_total, V]`` (fixed noise, seed 0)."""
+        was_training = self.net.training
+        self.net.eval()
+        loss, _ = self.loss(torch.from_numpy(windows), noise=torch.Generator().manual_seed(0))
+        self.net.train(was_training)
+        with torch.random.fork_rng(devices=[]):  # building the modules draws init weights: keep resume exact
+            fc = Forecaster(self.payload())
+        out = {"val_loss": loss.item()}
+        out |= {f"val_{k}": v for k, v in evaluate_windows(fc, windows, self.cfg.num_samples).metrics.items()}
+        if self.cfg.model == "cvae":
+            out |= {f"val_{k}": v for k, v in posterior_usage(self.cvae, windows, self.spec.t_his).items()}
+        else:
+            out |= {f"val_codes_{k}": v for k, v in context_spread(fc, windows[:, : self.spec.t_his]).items()}
+        return out
+
+
+def validation_subset(windows: np.ndarray, count: int) -> np.ndarray:
+    """At most ``count`` windows spread evenly over ``windows`` (all of them when there are fewer)."""
+    if len(windows) <= count:
+        return windows
+    return windows[np.linspace(0, len(windows) - 1, count).round().astype(int)]
+
 
 def train(
     cfg: TrainConfig,
@@ -162,7 +201,7 @@ def train(
     task = _Task(cfg, data)
     params = [p for p in task.net.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=cfg.lr)
-    epoch, seconds, last = 0, 0.0, {}
+    epoch, seconds, last, best = 0, 0.0, {}, float("inf")
     if resume:
         if not ckpt_path.is_file():
             raise FileNotFoundError(f"{ckpt_path}: nothing to resume")
@@ -176,10 +215,12 @@ def train(
         opt.load_state_dict(state["optimizer"])
         _set_rng_state(rng, state["rng"])
         epoch, seconds, last = state["epoch"], state["train_seconds"], state.get("last", {})
+        best = state.get("best_val_loss", best)
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out_dir / "config.json", json.dumps(config_to_dict(cfg), indent=2))
     steps = max(1, cfg.windows_per_epoch // cfg.batch_size)
+    val_windows = validation_subset(data.val_windows, cfg.val_windows)
     task.net.train()
     while epoch < cfg.epochs:
         if cfg.max_minutes is not None and seconds >= 60 * cfg.max_minutes:
@@ -200,18 +241,17 @@ def train(
         seconds += time.perf_counter() - start
         epoch += 1
         last = {k: v / steps for k, v in sums.items()}
+        stopping = epoch == cfg.epochs or (cfg.max_minutes is not None and seconds >= 60 * cfg.max_minutes)
+        val = task.validate(val_windows) if len(val_windows) and (epoch % cfg.val_every == 0 or stopping) else {}
+        summary = {"epoch": epoch, "train_seconds": seconds, "last": last, "val": val}
+        if val and val["val_loss"] < best:
+            best = val["val_loss"]
+            save_checkpoint(out_dir / "best.pt", {**task.payload(), **summary})
         save_checkpoint(
             ckpt_path,
-            {
-                **task.payload(),
-                "optimizer": opt.state_dict(),
-                "rng": _rng_state(rng),
-                "epoch": epoch,
-                "train_seconds": seconds,
-                "last": last,
-            },
+            {**task.payload(), **summary, "optimizer": opt.state_dict(), "rng": _rng_state(rng), "best_val_loss": best},
         )
-        record = {"epoch": epoch, "train_seconds": round(seconds, 2), "lr": lr_at(cfg, epoch - 1), **last}
+        record = {"epoch": epoch, "train_seconds": round(seconds, 2), "lr": lr_at(cfg, epoch - 1), **last, **val}
         with open(out_dir / "log.jsonl", "a") as f:
             f.write(json.dumps(record) + "\n")
         if progress:

@@ -39,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="agentformer, or cv = constant-velocity baseline")
     p.add_argument("--samples", type=int, default=20, help="K, samples per agent")
     p.add_argument("--split", choices=("test", "val", "train"), default="test")
-    p.add_argument("--data", type=Path, default=None, help="read DIR/<split>/*.txt instead of the scene's data")
+    p.add_argument("--data", type=Path, default=None,
+                   help="score other data in the same format: DIR/<split>/*.txt if that folder exists, else DIR/*.txt")
     p.add_argument("--seed", type=int, default=0, help="seed of the latent noise")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
@@ -50,7 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--run", type=Path, default=None, help="run folder or checkpoint [default: shipped one]")
     p.add_argument("--samples", type=int, default=20)
     p.add_argument("--windows", type=int, default=4, help="how many windows to draw")
-    p.add_argument("--data", type=Path, default=None, help="read DIR/test/*.txt instead of the scene's data")
+    p.add_argument("--data", type=Path, default=None, help="plot DIR/test/*.txt if that folder exists, else DIR/*.txt")
     p.set_defaults(func=_plot)
 
 
@@ -69,8 +70,12 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+RUN_CHECKPOINTS = ("stage2_best.ckpt", "stage2.ckpt", "stage1_best.ckpt", "stage1.ckpt")
+"""What a run folder resolves to, first found: its newest stage, at its best validation epoch when kept."""
+
+
 def resolve_checkpoint(run: Path | None, scene: str) -> Path:
-    """A run folder's newest stage (stage2, else stage1), a checkpoint file, or the shipped checkpoint."""
+    """A run folder's model (:data:`RUN_CHECKPOINTS`), a checkpoint file, or the shipped checkpoint."""
     from anima.paths import PRETRAINED
 
     if run is None:
@@ -79,7 +84,7 @@ def resolve_checkpoint(run: Path | None, scene: str) -> Path:
             raise FileNotFoundError(f"{path}: no shipped checkpoint for scene {scene}; train one and pass --run")
         return path
     if run.is_dir():
-        for name in ("stage2.ckpt", "stage1.ckpt"):
+        for name in RUN_CHECKPOINTS:
             if (run / name).exists():
                 return run / name
         raise FileNotFoundError(f"{run}: no stage1.ckpt or stage2.ckpt in this run folder")
@@ -89,9 +94,12 @@ def resolve_checkpoint(run: Path | None, scene: str) -> Path:
 
 
 def _windows(scene: str, split: str, data: Path | None):
+    """The scene's split, or with ``--data DIR`` the files of ``DIR/<split>`` (when it exists) else of ``DIR``."""
     from anima.traj.data import load_folder, load_split
 
-    return load_folder(data / split) if data is not None else load_split(scene, split)
+    if data is None:
+        return load_split(scene, split)
+    return load_folder(data / split if (data / split).is_dir() else data)
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -105,8 +113,7 @@ def _eval(args: argparse.Namespace) -> int:
         forecaster, source = constant_velocity_forecaster, "constant velocity"
     else:
         ckpt = resolve_checkpoint(args.run, args.scene)
-        forecaster = load_forecast(ckpt)
-        forecaster.seed = args.seed
+        forecaster = load_forecast(ckpt, seed=args.seed)
         source = str(ckpt)
     score = evaluate(forecaster, windows, k=args.samples)
     result = {

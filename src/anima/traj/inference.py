@@ -28,22 +28,29 @@ Forecaster = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
 
 @dataclass
 class Forecast:
-    """A trained model ready to sample: the CVAE, and the stage-2 sampler when there is one."""
+    """A trained model ready to sample: the CVAE, and the stage-2 sampler when there is one.
+
+    Noise comes from one generator seeded with ``seed`` when the forecaster is made: successive calls
+    (batches) draw fresh noise, and the same forecaster made again repeats the same draws.
+    """
 
     model: AgentFormer
     sampler: TrajectorySampler | None
     sampler_use_mean: bool = True
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        self.generator = torch.Generator().manual_seed(self.seed)
+
     @torch.no_grad()
     def __call__(self, obs: torch.Tensor, valid: torch.Tensor, k: int) -> torch.Tensor:
         """K forecasts [K, B, N, T, 2] meters from obs [B, N, H, 2] meters.
 
         With a sampler whose K equals ``k``, its K latents are decoded; otherwise z is drawn from the
-        learned prior. Noise comes from a generator seeded by ``seed``, so results are reproducible.
+        learned prior.
         """
         self.model.eval()
-        gen = torch.Generator().manual_seed(self.seed)
+        gen = self.generator
         origin, context, mem_mask = self.model.encode_past(obs, valid)
         b, n = valid.shape
         if self.sampler is not None and self.sampler.k == k:
@@ -66,8 +73,8 @@ def constant_velocity_forecaster(obs: torch.Tensor, valid: torch.Tensor, k: int)
     return pred[None].expand(k, -1, -1, -1, -1)
 
 
-def load_forecast(path: str | Path) -> Forecast:
-    """A :class:`Forecast` from a run checkpoint or a shipped one (``model_cfg``, ``model``, ``sampler``)."""
+def load_forecast(path: str | Path, seed: int = 0) -> Forecast:
+    """A :class:`Forecast` (noise seeded with ``seed``) from a run checkpoint or a shipped one."""
     payload = load_checkpoint(path)
     try:
         model_cfg = config_from_dict(ModelConfig, payload["model_cfg"])
@@ -80,7 +87,7 @@ def load_forecast(path: str | Path) -> Forecast:
     except (KeyError, RuntimeError) as exc:
         raise CheckpointError(f"{path}: not an AgentFormer checkpoint ({exc})") from exc
     model.eval()
-    return Forecast(model, sampler, bool(payload.get("sampler_use_mean", True)))
+    return Forecast(model, sampler, bool(payload.get("sampler_use_mean", True)), seed)
 
 
 @dataclass

@@ -35,6 +35,15 @@ def kl_free_bits(kl: Tensor, valid: Tensor, floor: float) -> Tensor:
     return per_scene.clamp_min(floor).mean()
 
 
+def sampler_kl(kl_maps: Tensor, valid: Tensor, floor: float) -> Tensor:
+    """Stage-2 KL term: per agent the KL of its K maps **summed** over k (the method's L_KL, digest §10.1.13
+    [C]: the KL of all K * N codes over the agent count), then :func:`kl_free_bits` with ``floor``.
+
+    kl_maps: [K, B, N] KL(r_k || prior) per map and agent (summed over latent dims). Returns a scalar.
+    """
+    return kl_free_bits(kl_maps.sum(dim=0), valid, floor)
+
+
 def best_of_k(pred: Tensor, gt: Tensor, valid: Tensor) -> Tensor:
     """Variety loss ``min_k ||Yhat^(k) - Y||^2`` per agent, averaged over agents.
 

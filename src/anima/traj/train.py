@@ -5,7 +5,10 @@ Stage 2 (sampler, CVAE frozen): L = w_r min_k ||Yhat^(k) - Y||^2 + w_kl max(KL(r
 + w_d diversity. Digest §10.1.12-13.
 
 A run folder holds ``stage1.ckpt`` / ``stage2.ckpt`` (latest state: weights, optimizer, position in the
-epoch, elapsed wall-clock), ``log.jsonl`` (one line per epoch) and ``config.json``. The batch order and
+epoch, elapsed wall-clock), ``stage1_best.ckpt`` / ``stage2_best.ckpt`` (the state after the epoch with the
+best validation minADE + minFDE, scored on the scene's ``val`` files, never its test files),
+``log.jsonl`` (one line per epoch) and ``config.json``. Stage 2 trains on the best stage-1 CVAE. With
+``patience`` a stage stops once validation has not improved for that many epochs. The batch order and
 augmentation of step s of epoch e depend only on (seed, e, s), so a resumed run repeats exactly the steps
 an uninterrupted one would have taken.
 """
@@ -78,8 +81,8 @@ def stage2_loss(
     z, a, bias = sampler(pooled, eps)  # [K, B, N, dz]
     pred = model.decode(z, obs[:, :, -1], origin, context, valid, mem_mask, model.cfg.pred_len)
     recon = losses.best_of_k(pred / scale, fut / scale, valid)
-    kl_r = diag_gaussian_kl(bias, torch.log(a**2 + 1e-8), mu_p[None], lv_p[None]).mean(dim=0)  # [B, N]
-    kl = losses.kl_free_bits(kl_r, valid, cfg.sampler_kl_floor)
+    kl_maps = diag_gaussian_kl(bias, torch.log(a**2 + 1e-8), mu_p[None], lv_p[None])  # [K, B, N]
+    kl = losses.sampler_kl(kl_maps, valid, cfg.sampler_kl_floor)
     div = losses.diversity(pred / scale, valid, cfg.diversity_sigma)
     loss = cfg.recon_weight * recon + cfg.sampler_kl_weight * kl + cfg.diversity_weight * div
     return loss, {"loss": loss.item(), "recon": recon.item(), "kl": kl.item(), "diversity": div.item()}
@@ -111,9 +114,10 @@ def _build(cfg: TrainConfig, model_cfg: ModelConfig, out: Path, state: dict | No
     stage1 = out / "stage1.ckpt"
     if not stage1.exists():
         raise CheckpointError(f"{stage1}: stage 2 needs a finished stage-1 run in {out}")
-    s1 = load_checkpoint(stage1)
-    if not s1.get("done"):
+    if not load_checkpoint(stage1).get("done"):
         raise CheckpointError(f"{stage1}: stage 1 has not finished (resume it first)")
+    best = out / "stage1_best.ckpt"
+    s1 = load_checkpoint(best if best.exists() else stage1)
     model_cfg = config_from_dict(ModelConfig, s1["model_cfg"])
     model = AgentFormer(model_cfg)
     model.load_state_dict(s1["model"])
@@ -132,6 +136,7 @@ class _Run:
         self.model_cfg, self.model, self.sampler, self.params = _build(cfg, model_cfg, out, state)
         self.optim = torch.optim.Adam(self.params, lr=cfg.lr)
         self.epoch, self.step_in_epoch, self.global_step, self.elapsed = 0, 0, 0, 0.0
+        self.best_val, self.epochs_since_best = float("inf"), 0
         self.last_log: dict = {}
         if state is not None:
             self.model.load_state_dict(state["model"])
@@ -140,6 +145,7 @@ class _Run:
             self.optim.load_state_dict(state["optim"])
             self.epoch, self.step_in_epoch = state["epoch"], state["step_in_epoch"]
             self.global_step, self.elapsed = state["global_step"], state["elapsed_s"]
+            self.best_val, self.epochs_since_best = state.get("best_val", self.best_val), state.get("since_best", 0)
             self.last_log = state.get("last_log", {})
 
     def budget_hit(self) -> bool:
@@ -147,15 +153,26 @@ class _Run:
         return bool((cfg.max_steps and self.global_step >= cfg.max_steps)
                     or (cfg.time_budget_s and self.elapsed >= cfg.time_budget_s))
 
+    def patience_out(self) -> bool:
+        return bool(self.cfg.patience and self.epochs_since_best >= self.cfg.patience)
+
     def finished(self) -> bool:
-        return self.epoch >= self.cfg.epochs or self.budget_hit()
+        return self.epoch >= self.cfg.epochs or self.budget_hit() or self.patience_out()
+
+    def track_best(self, val_score: float) -> None:
+        """Keep the state of the best validation score in ``stage<N>_best.ckpt``."""
+        if val_score < self.best_val:
+            self.best_val, self.epochs_since_best = val_score, 0
+            self.save(True, self.out / f"stage{self.cfg.stage}_best.ckpt")
+        else:
+            self.epochs_since_best += 1
 
     def result(self) -> TrainResult:
         return TrainResult(self.path, self.elapsed, self.global_step, self.last_log)
 
-    def save(self, done: bool) -> None:
+    def save(self, done: bool, path: Path | None = None) -> None:
         save_checkpoint(
-            self.path,
+            path or self.path,
             {
                 "stage": self.cfg.stage,
                 "model_cfg": config_to_dict(self.model_cfg),
@@ -170,6 +187,8 @@ class _Run:
                 "global_step": self.global_step,
                 "elapsed_s": self.elapsed,
                 "done": done,
+                "best_val": self.best_val,
+                "since_best": self.epochs_since_best,
                 "last_log": self.last_log,
             },
         )
@@ -236,9 +255,10 @@ def train(
     """Train one stage into run folder ``out``; returns its checkpoint path and timing.
 
     ``windows`` may hold prepared {'train', 'val'} window lists (tests); otherwise they are read from
-    ``data_root`` (default: the shared data) for ``cfg.scene``. Stage 2 reads ``out/stage1.ckpt``. A stage
-    ends at ``cfg.epochs``, ``cfg.time_budget_s`` of training time or ``cfg.max_steps``; resuming a stage
-    that ended continues it when the new limits allow more.
+    ``data_root`` (default: the shared data) for ``cfg.scene``. Stage 2 reads ``out/stage1_best.ckpt`` (else
+    ``out/stage1.ckpt``). A stage ends at ``cfg.epochs``, ``cfg.time_budget_s`` of training time,
+    ``cfg.max_steps`` or ``cfg.patience``; resuming a stage that ended continues it when the new limits allow
+    more.
     """
     _check(cfg)
     torch.set_num_threads(cfg.threads)
@@ -263,17 +283,19 @@ def train(
     while run.epoch < cfg.epochs and not stopped:
         terms, stopped = run.run_epoch(train_w, sizes, progress)
         log = {**terms, "epoch": run.epoch + 1, "step": run.global_step, "elapsed_s": round(run.elapsed, 1)}
+        run.last_log = log
+        if not stopped:
+            run.epoch, run.step_in_epoch = run.epoch + 1, 0
         if val_w:
             fc = Forecast(run.model, run.sampler, cfg.sampler_use_mean, seed=cfg.seed)
             score = evaluate(fc, val_w, k=cfg.num_samples)
             log.update(val_ade=round(score.ade, 4), val_fde=round(score.fde, 4))
-        run.last_log = log
+            run.track_best(score.ade + score.fde)
         with open(out / "log.jsonl", "a") as f:
             f.write(json.dumps(log) + "\n")
         if progress:
             print(json.dumps(log), flush=True)
-        if not stopped:
-            run.epoch, run.step_in_epoch = run.epoch + 1, 0
+        stopped = stopped or run.patience_out()
         run.save(run.epoch >= cfg.epochs or stopped)
     return run.result()
 
