@@ -32,7 +32,7 @@ def test_bvh_round_trip_keeps_global_positions(walk, tmp_path):
     path = tmp_path / "walk.bvh"
     clip = walk.slice(0, 40)
     write_bvh(path, clip)
-    back = read_bvh(path, scale=0.01, up="y")
+    back = read_bvh(path, unit="cm", up="y")
     assert back.num_frames == 40 and back.fps == pytest.approx(120)
     assert np.abs(back.global_positions() - clip.global_positions()).max() < 1e-5
 
@@ -61,7 +61,7 @@ Frame Time: 0.0333333
 """
     path = tmp_path / "two.bvh"
     path.write_text(text)
-    m = read_bvh(path, scale=0.01, up="y")
+    m = read_bvh(path, unit="cm", up="y")
     assert m.skeleton.joints[1].dof_axes == "yxz" and m.fps == 30
     pos = m.global_positions()
     # frame 1: knee bent 90 deg about X: the 40 cm child bone hangs from the knee rotated about X
@@ -86,13 +86,14 @@ def _all_clips(root):
     mocap = root / "mocap"
     clips = sorted(mocap.rglob("*.amc")) + sorted(mocap.rglob("*.bvh"))
     clips += sorted((mocap / "deepmimic" / "motions").glob("*.txt"))
+    clips += sorted((mocap / "amp_isaacgymenvs" / "amp_motions").glob("*.npy"))
     return clips
 
 
 @pytest.mark.slow
 def test_every_shared_clip_parses(data_dir):
     clips = _all_clips(data_dir)
-    assert len(clips) >= 80
+    assert len(clips) >= 86
     for path in clips:
         m = load_motion(path)
         assert m.num_frames > 1, path

@@ -9,16 +9,18 @@ So a joint's rest quaternion is C_parent^-1 C and its hinges are the reversed do
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from anima.errors import MalformedFileError
-from anima.motion.motion import Motion
+from anima.motion.motion import Motion, SourceInfo
 from anima.motion.rotations import euler_to_quat, quat_conj, quat_mul, quat_rotate
 from anima.motion.skeleton import Joint, Skeleton
+from anima.motion.units import UNITS, standing_height, unit_scale
 
-CMU_TO_METERS = 0.056444
+CMU_TO_METERS = UNITS["cmu"]
 Y_UP_TO_Z_UP = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # +90 deg about X
 
 
@@ -30,6 +32,13 @@ def _floats(path: Path, lineno: int, tokens: list[str]) -> list[float]:
     if not np.all(np.isfinite(values)):
         raise MalformedFileError(path, "non-finite number (NaN/inf)", lineno)
     return values
+
+
+def _numbers(path: Path, lineno: int, tokens: list[str], count: int, what: str) -> list[float]:
+    """Exactly ``count`` finite numbers for the field ``what``."""
+    if len(tokens) < count:
+        raise MalformedFileError(path, f"{what} needs {count} numbers, got {len(tokens)}", lineno)
+    return _floats(path, lineno, tokens[:count])
 
 
 def _axis_quat(angles_deg: list[float], order: str) -> np.ndarray:
@@ -49,6 +58,31 @@ class _AsfBone:
         self.limits: list[tuple[float, float]] = []
 
 
+def _bone_field(path: Path, lineno: int, tok: list[str], bone: _AsfBone, length_scale: float) -> None:
+    """One ``key values...`` line of a bone block (limits are handled by the caller)."""
+    key = tok[0]
+    if key == "name":
+        bone.name = tok[1]
+    elif key == "direction":
+        bone.direction = np.array(_numbers(path, lineno, tok[1:], 3, "direction"))
+        if np.linalg.norm(bone.direction) < 1e-9:
+            raise MalformedFileError(path, "bone direction is the zero vector", lineno)
+    elif key == "length":
+        length = _numbers(path, lineno, tok[1:], 1, "length")[0]
+        if length <= 0:
+            raise MalformedFileError(path, f"bone length must be positive, got {length:g}", lineno)
+        bone.length = length * length_scale
+    elif key == "axis":
+        order = tok[4] if len(tok) > 4 else "XYZ"
+        if sorted(order.upper()) != ["X", "Y", "Z"]:
+            raise MalformedFileError(path, f"axis order must be a permutation of XYZ, got {order!r}", lineno)
+        bone.axis = _axis_quat(_numbers(path, lineno, tok[1:4], 3, "axis"), order)
+    elif key == "dof":
+        bone.dofs = [d.lower() for d in tok[1:]]
+        if any(d not in ("rx", "ry", "rz") for d in bone.dofs) or len(set(bone.dofs)) != len(bone.dofs):
+            raise MalformedFileError(path, f"unsupported bone dof {tok[1:]} (distinct rx/ry/rz only)", lineno)
+
+
 def _parse_bone_block(path: Path, lines: list[tuple[int, str]], length_scale: float) -> _AsfBone:
     bone = _AsfBone()
     in_limits = False
@@ -66,25 +100,31 @@ def _parse_bone_block(path: Path, lines: list[tuple[int, str]], length_scale: fl
             if len(tok) != 2:
                 raise MalformedFileError(path, "a limit needs (min max)", lineno)
             lo, hi = _floats(path, lineno, tok)
+            if lo > hi:
+                raise MalformedFileError(path, f"limit ({lo:g} {hi:g}) has min > max", lineno)
             bone.limits.append((lo, hi))
             continue
-        if key == "name":
-            bone.name = tok[1]
-        elif key == "direction":
-            bone.direction = np.array(_floats(path, lineno, tok[1:4]))
-        elif key == "length":
-            bone.length = _floats(path, lineno, tok[1:2])[0] * length_scale
-        elif key == "axis":
-            bone.axis = _axis_quat(_floats(path, lineno, tok[1:4]), tok[4] if len(tok) > 4 else "XYZ")
-        elif key == "dof":
-            bone.dofs = [d.lower() for d in tok[1:]]
-            if any(d not in ("rx", "ry", "rz") for d in bone.dofs):
-                raise MalformedFileError(path, f"unsupported bone dof {tok[1:]}", lineno)
+        _bone_field(path, lineno, tok, bone, length_scale)
     if not bone.name:
         raise MalformedFileError(path, "bone without a name", lines[0][0] if lines else None)
     if bone.dofs and len(bone.limits) not in (0, len(bone.dofs)):
-        raise MalformedFileError(path, f"bone {bone.name}: {len(bone.limits)} limits for {len(bone.dofs)} dofs")
+        raise MalformedFileError(path, f"bone {bone.name}: {len(bone.limits)} limits for {len(bone.dofs)} dofs",
+                                 lines[0][0])
+    if bone.length <= 0:
+        raise MalformedFileError(path, f"bone {bone.name} has no positive length", lines[0][0])
     return bone
+
+
+def _root_field(path: Path, lineno: int, tok: list[str], axis_order: str,
+                orientation: list[float]) -> tuple[str, list[float]]:
+    """The root's axis order and orientation after one line of the ``:root`` section."""
+    if tok[0] == "axis":
+        axis_order = tok[1] if len(tok) > 1 else ""
+        if sorted(axis_order.upper()) != ["X", "Y", "Z"]:
+            raise MalformedFileError(path, f"root axis must be a permutation of XYZ, got {axis_order!r}", lineno)
+    elif tok[0] == "orientation":
+        orientation = _numbers(path, lineno, tok[1:], 3, "root orientation")
+    return axis_order, orientation
 
 
 def _scan_sections(path: Path, lines: list[tuple[int, str]], length_scale: float):
@@ -97,11 +137,7 @@ def _scan_sections(path: Path, lines: list[tuple[int, str]], length_scale: float
             section = line.split()[0][1:]
             continue
         if section == "root":
-            tok = line.split()
-            if tok[0] == "axis":
-                root_axis_order = tok[1]
-            elif tok[0] == "orientation":
-                root_orient = _floats(path, lineno, tok[1:4])
+            root_axis_order, root_orient = _root_field(path, lineno, line.split(), root_axis_order, root_orient)
         elif section == "bonedata":
             if line == "begin":
                 block = []
@@ -109,6 +145,8 @@ def _scan_sections(path: Path, lines: list[tuple[int, str]], length_scale: float
                 if block is None:
                     raise MalformedFileError(path, "'end' without 'begin'", lineno)
                 bone = _parse_bone_block(path, block, length_scale)
+                if bone.name in bones or bone.name == "root":
+                    raise MalformedFileError(path, f"bone name {bone.name!r} used twice", lineno)
                 bones[bone.name] = bone
                 block = None
             elif block is not None:
@@ -137,9 +175,11 @@ def _parent_map(path: Path, bones: dict, hierarchy: list) -> dict[str, str]:
     return parent_of
 
 
-def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
-    """Read an ASF skeleton. Joint = bone (placed at the bone's start); root first."""
+def read_asf(path: str | Path, unit: str = "cmu") -> Skeleton:
+    """Read an ASF skeleton (lengths in ``unit``, CMU's by default). Joint = bone (placed at the bone's
+    start); root first."""
     path = Path(path)
+    length_scale = unit_scale(unit)
     try:
         raw = path.read_text(errors="replace").splitlines()
     except OSError as exc:
@@ -178,21 +218,13 @@ def read_asf(path: str | Path, length_scale: float = CMU_TO_METERS) -> Skeleton:
     return Skeleton(tuple(joints), name=path.stem)
 
 
-def read_amc(path: str | Path, skeleton: Skeleton, fps: float = 120.0,
-             length_scale: float = CMU_TO_METERS) -> Motion:
-    """Read AMC frames for ``skeleton`` (from :func:`read_asf`). ``fps``: capture rate (CMU: 120,
-    subjects 87-89: 60)."""
-    path = Path(path)
-    try:
-        raw = path.read_text(errors="replace").splitlines()
-    except OSError as exc:
-        raise MalformedFileError(path, f"cannot read: {exc}") from exc
-    names = skeleton.names
-    dof_count = {j.name: len(j.dof_axes) for j in skeleton.joints}
-    slices = dict(zip(names, skeleton.dof_slices, strict=True))
+def _amc_frames(path: Path, raw: list[str], dof_count: dict[str, int],
+                skeleton_name: str) -> list[tuple[int, dict[str, list[float]]]]:
+    """(line of the frame number, values by bone) for each frame, in file order."""
     frames: list[tuple[int, dict[str, list[float]]]] = []
     current: dict[str, list[float]] | None = None
     start_line = 0
+    next_number: int | None = None  # frames are numbered consecutively from the first (usually 1)
     for i, line in enumerate(raw):
         lineno, s = i + 1, line.strip()
         if not s or s.startswith("#") or s.startswith(":"):
@@ -201,13 +233,20 @@ def read_amc(path: str | Path, skeleton: Skeleton, fps: float = 120.0,
         if len(tok) == 1 and tok[0].isdigit():
             if current is not None:
                 frames.append((start_line, current))
+            number = int(tok[0])
+            if next_number is not None and number != next_number:
+                raise MalformedFileError(path, f"frame number {number} out of sequence (expected {next_number})",
+                                         lineno)
+            next_number = number + 1
             current, start_line = {}, lineno
             continue
         if current is None:
             raise MalformedFileError(path, f"data before the first frame number: {s[:40]!r}", lineno)
         bone = tok[0]
         if bone not in dof_count:
-            raise MalformedFileError(path, f"unknown bone {bone!r} (not in skeleton {skeleton.name})", lineno)
+            raise MalformedFileError(path, f"unknown bone {bone!r} (not in skeleton {skeleton_name})", lineno)
+        if bone in current:
+            raise MalformedFileError(path, f"bone {bone} appears twice in one frame", lineno)
         want = 6 if bone == "root" else dof_count[bone]
         if len(tok) - 1 != want:
             raise MalformedFileError(path, f"bone {bone} has {len(tok) - 1} values, expected {want}", lineno)
@@ -216,6 +255,24 @@ def read_amc(path: str | Path, skeleton: Skeleton, fps: float = 120.0,
         frames.append((start_line, current))
     if not frames:
         raise MalformedFileError(path, "no frames")
+    return frames
+
+
+def read_amc(path: str | Path, skeleton: Skeleton, fps: float = 120.0, unit: str = "cmu") -> Motion:
+    """Read AMC frames for ``skeleton`` (from :func:`read_asf` with the same ``unit``). ``fps``: capture
+    rate (CMU: 120, subjects 87-89: 60)."""
+    path = Path(path)
+    length_scale = unit_scale(unit)
+    if not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    try:
+        raw = path.read_text(errors="replace").splitlines()
+    except OSError as exc:
+        raise MalformedFileError(path, f"cannot read: {exc}") from exc
+    names = skeleton.names
+    dof_count = {j.name: len(j.dof_axes) for j in skeleton.joints}
+    slices = dict(zip(names, skeleton.dof_slices, strict=True))
+    frames = _amc_frames(path, raw, dof_count, skeleton.name)
     expected = {n for n, c in dof_count.items() if c} | {"root"}
     t = len(frames)
     root_pos, root_eul, angles = np.zeros((t, 3)), np.zeros((t, 3)), np.zeros((t, skeleton.num_dofs))
@@ -231,4 +288,6 @@ def read_amc(path: str | Path, skeleton: Skeleton, fps: float = 120.0,
     root_local = euler_to_quat(np.deg2rad(root_eul[:, ::-1]), "zyx")
     root_quat = quat_mul(Y_UP_TO_Z_UP, quat_mul(skeleton.joints[0].rest_quat, root_local))
     root_pos = quat_rotate(np.broadcast_to(Y_UP_TO_Z_UP, (t, 4)), root_pos)
-    return Motion(skeleton, fps, root_pos, root_quat, angles, name=path.stem)
+    motion = Motion(skeleton, fps, root_pos, root_quat, angles, name=path.stem)
+    height = standing_height(motion.global_positions()[..., 2])
+    return replace(motion, source=SourceInfo("asf/amc", unit, False, height))

@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from anima.errors import MalformedFileError
+from anima.motion.amp import read_amp_npy
 from anima.motion.asf_amc import read_amc, read_asf
 from anima.motion.bvh import read_bvh
 from anima.motion.deepmimic import read_deepmimic
 from anima.motion.motion import Motion
+from anima.motion.units import unit_scale
 
 CMU_60HZ_SUBJECTS = {"87", "88", "89"}
 STAND_IN_SUBJECT = "08"
@@ -40,24 +42,32 @@ def find_skeleton_for(path: Path) -> Path | None:
     return None
 
 
-def load_motion(path: str | Path, skeleton: str | Path | None = None, fps: float | None = None) -> Motion:
+def load_motion(path: str | Path, skeleton: str | Path | None = None, fps: float | None = None,
+                unit: str | None = None) -> Motion:
     """Read a clip by extension: ``.amc`` (with ``skeleton`` = its ASF, found automatically when next
-    to it), ``.bvh``, or DeepMimic ``.txt``/``.json`` (``skeleton`` = character file, default: a
-    ``characters/humanoid3d.txt`` beside the motions folder). ``fps`` overrides the AMC capture rate."""
+    to it), ``.bvh``, AMP/ASE poselib ``.npy``, or DeepMimic ``.txt``/``.json`` (``skeleton`` = character
+    file, default: a ``characters/humanoid3d.txt`` beside the motions folder). ``fps`` overrides the AMC
+    capture rate. ``unit`` is the file's length unit (m, cm, mm, inch, cmu): BVH and ``.npy`` infer it
+    from the standing height when None, ASF/AMC default to the CMU unit and DeepMimic to meters."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
+    if unit is not None:
+        unit_scale(unit)  # a bad name fails here, before any parsing
     ext = path.suffix.lower()
     if ext == ".amc":
         asf = Path(skeleton) if skeleton else find_skeleton_for(path)
         if asf is None:
             raise MalformedFileError(path, "no ASF skeleton found next to this AMC; pass --skeleton FILE.asf")
-        return read_amc(path, read_asf(asf), fps=fps or _amc_fps(path)).depth_first()
+        unit = unit or "cmu"
+        return read_amc(path, read_asf(asf, unit), fps=fps or _amc_fps(path), unit=unit).depth_first()
     if ext == ".bvh":
-        return read_bvh(path).depth_first()
+        return read_bvh(path, unit=unit).depth_first()
+    if ext == ".npy":
+        return read_amp_npy(path, unit=unit)
     if ext in (".txt", ".json"):
         char = Path(skeleton) if skeleton else path.parent.parent / "characters" / "humanoid3d.txt"
         if not char.exists():
             raise MalformedFileError(path, "no DeepMimic character file found; pass --skeleton CHARACTER")
-        return read_deepmimic(path, char)
-    raise MalformedFileError(path, f"unknown motion format {ext!r} (expected .amc, .bvh, .txt/.json)")
+        return read_deepmimic(path, char, unit or "m")
+    raise MalformedFileError(path, f"unknown motion format {ext!r} (expected .amc, .bvh, .npy, .txt/.json)")

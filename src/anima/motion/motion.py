@@ -26,6 +26,22 @@ DEFAULT_FPS = 30.0
 
 
 @dataclass(frozen=True)
+class SourceInfo:
+    """What a reader learned about its file beyond the motion itself; ``anima info`` prints it.
+
+    ``unit``: the file's length unit (see :mod:`anima.motion.units`), ``unit_inferred`` when it was guessed
+    from the skeleton's height rather than given; ``height_m``: the standing height in meters;
+    ``notes``: anything the reader changed on the way in (e.g. translation channels folded into offsets).
+    """
+
+    format: str
+    unit: str = "m"
+    unit_inferred: bool = False
+    height_m: float = float("nan")
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class Motion:
     """A clip. Shapes: ``root_pos`` [T, 3] m, ``root_quat`` [T, 4] wxyz (world), ``angles`` [T, D] rad.
 
@@ -39,6 +55,7 @@ class Motion:
     angles: np.ndarray
     name: str = "motion"
     cyclic: bool = False
+    source: SourceInfo | None = None
 
     def __post_init__(self) -> None:
         t = len(self.root_pos)
