@@ -29,11 +29,17 @@ def data_root() -> Path | None:
 
 
 def require_data(*parts: str) -> Path:
-    """A path inside the data root; raises FileNotFoundError with a hint when absent."""
+    """A path inside the data root; raises FileNotFoundError naming the dataset and how to get it."""
+    from anima.datasets.registry import dataset_for_path
+
+    dataset = dataset_for_path(parts)
+    what = f"the {dataset.name} dataset ({dataset.title})" if dataset else "this data"
+    get = f"`anima data fetch {dataset.name}` gets it" if dataset else "`anima data list` shows every dataset"
     root = data_root()
     if root is None:
-        raise FileNotFoundError("no data folder: set $ANIMA_DATA or place the data at ../shared/data")
+        raise FileNotFoundError(f"no data folder for {what}: set $ANIMA_DATA or place the data at ../shared/data;"
+                                f" {get} (`anima data list` shows what is where)")
     path = root.joinpath(*parts)
     if not path.exists():
-        raise FileNotFoundError(f"{path} does not exist (data root {root})")
+        raise FileNotFoundError(f"{path} does not exist: {what} is missing or incomplete under {root}; {get}")
     return path
