@@ -1,99 +1,102 @@
 """Policy steps/s of the imitation env against the raw ``mj_step`` bound of the same model, side by side.
 
-Usage: ``python benchmarks/env_throughput.py [--steps 3000] [--rfc implicit] [--envs 16]``. The bound is
-``raw mj_step rate / substeps``, measured in the same process on the env's own model from reference states.
-The env runs ``--envs`` worlds batched in one process (as each rollout worker does in training) with
-small random residual actions; "1 world" shows the unbatched cost. Then 2 processes of each, at once.
-The last line is ``ratio: R`` for the single-worker, batched case (env rate / bound).
+Usage: ``python benchmarks/env_throughput.py [--envs 32] [--steps 100] [--rounds 7] [--rfc implicit]``.
+
+Each round first runs the env: ``--envs`` worlds batched in one process (as each rollout worker does in
+training, 1 thread), ``--steps`` policy steps with small random actions, finished worlds reset as the
+rollout runner does, and records every world's state and inputs before every step. Then the raw bound
+replays exactly those states: ``--envs`` separate ``MjData`` of the env's own model (contact sensors
+included), stepped round-robin with the same substeps on the same thread; only the ``mj_step`` calls are
+timed (the state copies that set up each call are not). Rounds alternate env and raw so that load from
+other processes hits both alike; the medians are printed. The last line is ``ratio: R`` = env rate / raw
+bound (1.0 = the env costs nothing beyond physics). A second ratio compares against ``mujoco.batch`` stepping
+the same states with no env around it (the backend's own floor).
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import time
 
 import mujoco
 import numpy as np
 
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
+from anima.sim.physics import BatchPhysics
 
 
-def env_rate(rfc: str, steps: int, num_envs: int, seed: int = 0) -> float:
-    """Policy steps/s summed over the batch; finished worlds are reset as the rollout runner does."""
-    env = ImitationVecEnv(ImitationConfig(rfc=rfc), num_envs)
-    rng = np.random.default_rng(seed)
-    shape = (max(steps // num_envs, 1), num_envs, *env.action_space.shape)
-    actions = (0.02 * rng.standard_normal(shape)).astype(np.float32)
-    t0 = time.perf_counter()
+def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator) -> tuple[float, dict[str, np.ndarray]]:
+    """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...]."""
+    phys = env.physics
+    record = {name: [] for name in ("qpos", "qvel", "ctrl", "qfrc_applied")}
+    actions = (0.05 * rng.standard_normal((steps, env.num_envs, *env.action_space.shape))).astype(np.float32)
+    elapsed = 0.0
     for a in actions:
+        for name in ("qpos", "qvel"):  # untimed: the bound replays the states the env really visits
+            record[name].append(getattr(phys, name).copy())
+        t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step_batch(a)
+        t1 = time.perf_counter()
+        for name in ("ctrl", "qfrc_applied"):  # the inputs this step applied
+            record[name].append(getattr(phys, name).copy())
+        t2 = time.perf_counter()
         for i in np.flatnonzero(term | trunc):
             env.reset_one(i)
-    return shape[0] * num_envs / (time.perf_counter() - t0)
+        elapsed += (t1 - t0) + (time.perf_counter() - t2)
+    return steps * env.num_envs / elapsed, {name: np.array(v) for name, v in record.items()}
 
 
-def raw_rate(rfc: str, steps: int, num_envs: int = 1) -> float:
-    """Raw mj_step rate of the env's model in policy steps/s (mj_step rate / substeps), from reference states."""
-    env = ImitationVecEnv(ImitationConfig(rfc=rfc), 1)
-    m, d = env.model, mujoco.MjData(env.model)
-    n = steps * env.cfg.substeps
-    chunk = env.cfg.substeps * 40  # restart from a reference state every 40 policy steps, like episodes do
-    t0 = time.perf_counter()
-    done = 0
-    while done < n:
-        d.qpos[:] = env.ref.qpos[0]
-        d.qvel[:] = env.ref.qvel[0]
-        d.ctrl[:] = env.ref.qpos[1, 7:]
-        mujoco.mj_step(m, d, nstep=chunk)
-        done += chunk
-    return done / (time.perf_counter() - t0) / env.cfg.substeps  # in policy steps/s
+def raw_round(model: mujoco.MjModel, states: dict[str, np.ndarray], substeps: int, datas: list) -> float:
+    """Policy steps/s of round-robin ``mj_step`` over N MjData replaying the recorded states."""
+    elapsed = 0.0
+    steps, n = states["qpos"].shape[:2]
+    for k in range(steps):
+        for i, d in enumerate(datas):
+            d.qpos[:], d.qvel[:] = states["qpos"][k, i], states["qvel"][k, i]
+            d.ctrl[:], d.qfrc_applied[:] = states["ctrl"][k, i], states["qfrc_applied"][k, i]
+            t0 = time.perf_counter()
+            mujoco.mj_step(model, d, nstep=substeps)
+            elapsed += time.perf_counter() - t0
+    return steps * n / elapsed
 
 
-def _worker(kind: str, rfc: str, steps: int, num_envs: int, out) -> None:
-    out.put(env_rate(rfc, steps, num_envs) if kind == "env" else raw_rate(rfc, steps))
-
-
-def parallel(kind: str, rfc: str, steps: int, num_envs: int, workers: int) -> float:
-    ctx = mp.get_context("fork")
-    q = ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(kind, rfc, steps, num_envs, q)) for _ in range(workers)]
-    for p in procs:
-        p.start()
-    rates = [q.get() for _ in procs]
-    for p in procs:
-        p.join()
-    return float(sum(rates))
+def batch_round(physics: BatchPhysics, states: dict[str, np.ndarray], substeps: int) -> float:
+    """Policy steps/s of ``mujoco.batch`` alone (one call per step) on the same recorded states."""
+    elapsed = 0.0
+    for k in range(states["qpos"].shape[0]):
+        for name in ("qpos", "qvel", "ctrl", "qfrc_applied"):
+            getattr(physics, name)[:] = states[name][k]
+        t0 = time.perf_counter()
+        physics.step(substeps)
+        elapsed += time.perf_counter() - t0
+    return states["qpos"].shape[0] * physics.num_worlds / elapsed
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--envs", type=int, default=32, help="worlds batched in one process")
+    ap.add_argument("--steps", type=int, default=100, help="policy steps per round")
+    ap.add_argument("--rounds", type=int, default=7, help="alternating env/raw measurements")
     ap.add_argument("--rfc", default="implicit")
-    ap.add_argument("--envs", type=int, default=16, help="worlds batched in one process")
-    ap.add_argument("--rounds", type=int, default=9, help="alternating short env/raw measurements")
     args = ap.parse_args()
-    # many short alternating measurements, so that load from other processes hits env and raw alike;
-    # each round gives one ratio, and the medians are reported
-    chunk = max(args.steps // args.rounds, 2 * args.envs)
-    single, batched, raw, ratios = [], [], [], []
+    env = ImitationVecEnv(ImitationConfig(rfc=args.rfc), args.envs)
+    datas = [mujoco.MjData(env.model) for _ in range(args.envs)]
+    backend = BatchPhysics(env.model, args.envs)
+    rng = np.random.default_rng(0)
+    env_round(env, 20, rng)  # warm-up
+    env_rates, raw_rates, batch_rates = [], [], []
     for _ in range(args.rounds):
-        r = raw_rate(args.rfc, chunk)
-        e = env_rate(args.rfc, chunk, args.envs)
-        r2 = raw_rate(args.rfc, chunk)
-        single.append(env_rate(args.rfc, max(chunk // 4, 20), 1))
-        raw += [r, r2]
-        batched.append(e)
-        ratios.append(e / (0.5 * (r + r2)))
-    s1, e1, r1 = (float(np.median(x)) for x in (single, batched, raw))
-    print(f"raw mj_step bound, 1 process: {r1:,.0f} policy steps/s (15 substeps of dt 1/450)", flush=True)
-    print(f"1 worker, 1 world   : {s1:,.0f} policy steps/s, ratio {s1 / r1:.3f}", flush=True)
-    print(f"1 worker, {args.envs} worlds : {e1:,.0f} policy steps/s, ratio {float(np.median(ratios)):.3f} "
-          f"(median of {args.rounds} paired rounds)", flush=True)
-    e2 = parallel("env", args.rfc, args.steps, args.envs, 2)
-    r2 = parallel("raw", args.rfc, args.steps, 1, 2)
-    print(f"2 workers, {args.envs} worlds each: {e2:,.0f} policy steps/s vs raw bound {r2:,.0f}, ratio {e2 / r2:.3f}",
-          flush=True)
+        rate, states = env_round(env, args.steps, rng)
+        env_rates.append(rate)
+        raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas))
+        batch_rates.append(batch_round(backend, states, env.cfg.substeps))
+    ratios = np.array(env_rates) / np.array(raw_rates)
+    e, r, b = (float(np.median(x)) for x in (env_rates, raw_rates, batch_rates))
+    print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {env.cfg.substeps} substeps of "
+          f"dt {env.model.opt.timestep:.5f}, {args.envs} worlds, rfc={args.rfc}", flush=True)
+    print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
+    print(f"mujoco.batch alone (same states): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
+    print(f"env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
     print(f"ratio: {float(np.median(ratios)):.3f}")
 
 

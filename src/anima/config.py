@@ -73,22 +73,33 @@ def _coerce(cls: type, name: str, tp: Any, value: Any) -> Any:
         raise ConfigError(f"{cls.__name__}.{name}: cannot read {value!r} as {scalar}") from exc
 
 
-def add_config_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = ()) -> None:
-    """Add ``--config`` and one ``--field-name`` flag per dataclass field (default: unset)."""
+def _nested(cls: type, name: str) -> type | None:
+    """The dataclass type of field ``name`` when it is a nested config (e.g. ``reward``), else None."""
+    tp = typing.get_type_hints(cls)[name]
+    return tp if dataclasses.is_dataclass(tp) else None
+
+
+def add_config_flags(parser: argparse.ArgumentParser, cls: type, skip: tuple[str, ...] = (),
+                     prefix: str = "") -> None:
+    """Add ``--config`` and one ``--field-name`` flag per dataclass field (default: unset). A nested config
+    field ``reward`` gets one ``--reward.field-name`` flag per field of its own, and a YAML mapping."""
     if not any(a.dest == "config" for a in parser._actions):
         parser.add_argument("--config", type=Path, default=None, help="YAML file overriding the defaults")
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         if f.name in skip:
             continue
-        flag = "--" + f.name.replace("_", "-")
+        if _nested(cls, f.name):
+            add_config_flags(parser, _nested(cls, f.name), prefix=f"{prefix}{f.name}.")
+            continue
+        flag = "--" + prefix + f.name.replace("_", "-")
         default = f.default if f.default is not dataclasses.MISSING else "(derived)"
         help_text = f"{f.metadata.get('help', '')} [default: {default}]"
         if _scalar_type(hints[f.name]) is bool:
-            parser.add_argument(flag, dest=f.name, default=None, action=argparse.BooleanOptionalAction,
+            parser.add_argument(flag, dest=prefix + f.name, default=None, action=argparse.BooleanOptionalAction,
                                 help=help_text)
         else:
-            parser.add_argument(flag, dest=f.name, default=None, help=help_text)
+            parser.add_argument(flag, dest=prefix + f.name, default=None, help=help_text)
 
 
 def config_from_dict(cls: type[C], values: dict[str, Any], base: C | None = None) -> C:
@@ -98,7 +109,16 @@ def config_from_dict(cls: type[C], values: dict[str, Any], base: C | None = None
     unknown = sorted(set(values) - known)
     if unknown:
         raise ConfigError(f"{cls.__name__}: unknown option(s) {unknown}; valid: {sorted(known)}")
-    coerced = {k: _coerce(cls, k, hints[k], v) for k, v in values.items()}
+    coerced = {}
+    for k, v in values.items():
+        sub = _nested(cls, k)
+        if sub is not None:
+            if not isinstance(v, dict | sub):
+                raise ConfigError(f"{cls.__name__}.{k}: expected a mapping of option: value, not {v!r}")
+            inner = getattr(base, k) if base is not None else sub()
+            coerced[k] = v if isinstance(v, sub) else config_from_dict(sub, v, inner)
+        else:
+            coerced[k] = _coerce(cls, k, hints[k], v)
     try:
         return dataclasses.replace(base, **coerced) if base is not None else cls(**coerced)
     except (TypeError, ValueError) as exc:
@@ -121,11 +141,25 @@ def config_from_args(cls: type[C], args: argparse.Namespace, extra: dict[str, An
     if getattr(args, "config", None):
         values.update(load_yaml(args.config))
     values.update(extra or {})
+    for k, v in _flag_values(cls, args).items():  # a nested flag overrides one key of a YAML mapping
+        values[k] = {**values[k], **v} if isinstance(v, dict) and isinstance(values.get(k), dict) else v
+    return config_from_dict(cls, values)
+
+
+def _flag_values(cls: type, args: argparse.Namespace, prefix: str = "") -> dict[str, Any]:
+    """The flags given on the command line, nested configs as dicts (merged over YAML values later)."""
+    values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
-        v = getattr(args, f.name, None)
+        sub = _nested(cls, f.name)
+        if sub is not None:
+            inner = _flag_values(sub, args, f"{prefix}{f.name}.")
+            if inner:
+                values[f.name] = inner
+            continue
+        v = getattr(args, prefix + f.name, None)
         if v is not None:
             values[f.name] = v
-    return config_from_dict(cls, values)
+    return values
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:

@@ -38,8 +38,10 @@ def test_smoke_train_checkpoint_resume_evaluate(tmp_path):
     cfg2, policy, state = load_run(run)
     assert cfg2.rfc == "implicit" and state["iteration"] == 3
     metrics = evaluate(cfg2, policy, episodes=2)
-    assert set(metrics) >= {"mpjpe_mm", "mpjpe_global_mm", "accel_err", "success_rate", "return"}
-    assert 0.0 <= metrics["success_rate"] <= 1.0 and metrics["mpjpe_mm"] > 0
+    assert set(metrics) >= {"mpjpe_mm", "mpjpe_global_mm", "accel_err", "success_rate", "return",
+                            "residual_torque_nm", "residual_force_pct_weight", "success_rate_no_residual"}
+    # three tiny iterations cannot track a walk: the humanoid falls before the clip ends
+    assert metrics["success_rate"] == 0.0 and metrics["frames"] < metrics["clip_frames"]
     shipped = export_policy(run, tmp_path / "slim.pt")
     assert load_run(shipped)[2]["iteration"] == 3
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import functools
 import math
+import time
 
 import numpy as np
 import pytest
@@ -214,3 +215,33 @@ def test_smoke_training_improves_return(tmp_path):
     assert (tmp_path / "tb").is_dir() and (tmp_path / "checkpoint.pt").is_file()
     with open(tmp_path / "progress.csv") as f:
         assert len(list(csv.DictReader(f))) == 10
+
+
+def test_behaviour_log_probs_are_recomputed_under_the_updated_normalizer():
+    """Before the first gradient step the ratio must be exactly 1: the stored log-probs are those of the
+    policy under the normaliser the update will use, not the one the workers sampled with."""
+    from anima.rl.ppo import prepare_batch
+
+    cfg = PPOConfig(steps_per_iteration=64, num_workers=1, envs_per_worker=2, **TINY)
+    policy = GaussianMLPPolicy(2, 1, hidden=(16, 16), value_hidden=(16, 16), activation="tanh")
+    sampler = SerialSampler(envs.PointMassEnv, num_envs=2, seed=0)
+    rollout = sampler.collect(policy, 0, 32)
+    policy.update_normalizer(rollout.obs.reshape(-1, 2) * 10.0 + 3.0)  # statistics far from the sampled ones
+    batch, stats = prepare_batch(policy, rollout, cfg)
+    with torch.no_grad():
+        fresh, _, _ = policy.evaluate(batch.obs, batch.actions)
+    torch.testing.assert_close(batch.log_probs, fresh)
+    assert not np.allclose(batch.log_probs.numpy(), rollout.log_probs.reshape(-1), atol=1e-3)
+    assert stats["charts/logp_shift_clipped_frac"] > 0
+
+
+def test_training_time_counts_evaluations_and_checkpoints():
+    """Time to success is wall-clock: time spent in progress_fn (evaluations) is training time too."""
+    cfg = PPOConfig(iterations=3, steps_per_iteration=64, num_workers=1, epochs=1, minibatch_size=64, **TINY)
+    trainer = PPOTrainer(cfg, envs.PointMassEnv)
+    trainer.progress_fn = lambda iteration, metrics: time.sleep(0.3)
+    started = time.perf_counter()
+    result = trainer.train()
+    wall = time.perf_counter() - started
+    assert result.state.elapsed_s >= 0.9  # the three sleeps
+    assert result.state.elapsed_s == pytest.approx(wall, abs=0.25)

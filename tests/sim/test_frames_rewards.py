@@ -10,7 +10,9 @@ from anima.sim.rewards import (
     end_effector_reward,
     pose_reward,
     residual_reward,
+    residual_scale,
     root_pose_reward,
+    root_position_reward,
     root_velocity_reward,
     term_weights,
     velocity_reward,
@@ -29,6 +31,29 @@ def test_yaw_and_dehead():
     assert frames.yaw(tilt) == pytest.approx(0.0)
     both = frames.mul(yaw_only, tilt)  # yaw applied after the tilt
     assert np.allclose(frames.dehead(both), tilt, atol=1e-12)
+
+
+@pytest.mark.parametrize("flip_axis", [[0, 1, 0], [1, 0, 0], [0.6, 0.8, 0]])
+def test_heading_stays_put_through_a_flip(flip_axis):
+    """A backflip, side flip or cartwheel rotates about a horizontal axis: the heading must not move, even
+    when the body's forward axis points straight up or backwards (where the yaw of one axis jumps by pi)."""
+    facing = _about([0, 0, 1], 0.7)
+    for angle in np.linspace(0.0, 2 * np.pi, 37):
+        if abs(angle - np.pi) < 1e-3:
+            continue  # exactly inverted: the one singular orientation
+        q = frames.mul(facing, _about(flip_axis, angle))
+        assert frames.yaw(q) == pytest.approx(0.7, abs=1e-9)
+        assert frames.yaw(-q) == pytest.approx(0.7, abs=1e-9)  # the same rotation
+
+
+def test_rotate_matches_the_rotation_matrix():
+    q = frames.mul(_about([0, 0, 1], 0.4), _about([0.6, 0.8, 0], 1.1))
+    v = np.array([[0.3, -1.2, 2.0], [1.0, 0.0, 0.0]])
+    w, x, y, z = q
+    matrix = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                       [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                       [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    assert np.allclose(frames.rotate(q, v), v @ matrix.T)
 
 
 def test_to_heading_rotates_world_into_the_facing_frame():
@@ -58,6 +83,7 @@ def test_reward_terms_on_hand_examples():
     assert root_velocity_reward(np.array([1.0, 0, 0]), np.array([0, 0, 2.0]), 1.0, 0.1) == pytest.approx(
         np.exp(-1.0 - 0.4))
     assert residual_reward(np.array([0.5, 0.5]), 1.0) == pytest.approx(np.exp(-0.5))
+    assert root_position_reward(np.array([0.3, -0.4, 0.0]), 10.0) == pytest.approx(np.exp(-10 * 0.25))
     # batched: leading dims are kept
     assert pose_reward(np.zeros((4, 3)), np.ones(3), 2.0).shape == (4,)
 
@@ -70,4 +96,6 @@ def test_combine_normalizes_by_the_weights_in_use():
     assert combine(terms, weights) == pytest.approx((0.5 + 0.15 + 0.05) / 0.95)
     implicit = term_weights(RewardConfig(), "implicit")
     assert combine({**terms, "residual": 1.0}, implicit) == pytest.approx((0.5 + 0.15 + 0.05 + 0.05) / 1.0)
-    assert "contact_point" in term_weights(RewardConfig(), "explicit")
+    explicit = term_weights(RewardConfig(), "explicit")
+    assert explicit["residual"] == 0.1 and explicit["contact_point"] == 0.1 and implicit["residual"] == 0.05
+    assert residual_scale(RewardConfig(), "explicit") == 20.0 and residual_scale(RewardConfig(), "implicit") == 1.0

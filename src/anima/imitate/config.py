@@ -8,7 +8,7 @@ PPO defaults here are the fast profile that fits a 2-core CPU (8k steps per iter
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from anima.config import option
@@ -16,6 +16,7 @@ from anima.errors import ConfigError
 from anima.paths import ASSETS
 from anima.rl import PPOConfig
 from anima.sim.imitation import DEFAULT_CLIP, RFC_MODES, ImitationConfig
+from anima.sim.rewards import RewardConfig
 
 ASSET_PREFIX = "anima-assets:"  # clips shipped with anima, portable across installs
 
@@ -39,6 +40,7 @@ class ImitateConfig:
     clip: str = option(portable_clip(DEFAULT_CLIP), "motion clip to imitate")
     skeleton: str = option("", "skeleton file for an AMC clip (default: next to it, else CMU subject 08)")
     humanoid: str = option("cmu08", "humanoid preset")
+    source_fps: float = option(0.0, "capture rate of the clip file (0 = the reader's default)")
     rfc: str = option("implicit", "residual forces: none, implicit or explicit")
     residual_force_scale: float = option(100.0, "newtons per unit of residual action")
     stable_pd: bool = option(False, "stable PD (Python, per substep) instead of MuJoCo's implicit PD")
@@ -59,6 +61,7 @@ class ImitateConfig:
     gae_lambda: float = option(0.95, "GAE lambda")
     torch_threads: int = option(0, "threads for the PPO update (0 = all cores)")
     checkpoint_every: int = option(5, "iterations between checkpoints")
+    reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
         if self.rfc not in RFC_MODES:
@@ -68,8 +71,10 @@ class ImitateConfig:
 
     def env_config(self) -> ImitationConfig:
         return ImitationConfig(clip=resolve_clip(self.clip), skeleton=self.skeleton, humanoid=self.humanoid,
+                               source_fps=self.source_fps,
                                rfc=self.rfc, residual_force_scale=self.residual_force_scale,
-                               stable_pd=self.stable_pd, start_frame=self.start_frame, end_frame=self.end_frame)
+                               stable_pd=self.stable_pd, start_frame=self.start_frame, end_frame=self.end_frame,
+                               reward=self.reward)
 
     def ppo_config(self) -> PPOConfig:
         names = {f.name for f in dataclasses.fields(PPOConfig)}

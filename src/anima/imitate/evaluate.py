@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 import torch
 
@@ -23,72 +22,85 @@ class Episode:
     ref_qpos: np.ndarray  # [T, nq]
     imitation_return: float
     residual_force: float  # mean N
+    residual_torque: float  # mean N m
     fell: bool
     unstable: bool
     expected_frames: int
 
 
-def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float = 0.0, seed: int = 0) -> Episode:
-    """One deterministic episode from frame 0 (optionally with noisy initial joint velocities)."""
+def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float = 0.0, seed: int = 0,
+                residual: bool = True) -> Episode:
+    """One deterministic episode from frame 0 (optionally with noisy initial joint velocities).
+    ``residual=False`` zeroes the residual-force part of every action: what the policy tracks without help."""
     obs, _ = env.reset(seed=seed, options={"start_frame": 0})
-    if qvel_noise > 0:
-        env.data.qvel[6:] += np.random.default_rng(seed).normal(0.0, qvel_noise, env.model.nv - 6)
-        mujoco.mj_forward(env.model, env.data)
-        obs = env.vec.observe()[0]
     vec = env.vec
-    sim, ref, sim_q, ref_q = [vec.body_positions().copy()], [vec.reference_positions().copy()], [], []
-    sim_q.append(env.data.qpos.copy())
-    ref_q.append(_ref_qpos(vec))
-    ret, forces, fell, unstable = 0.0, [], False, False
+    if qvel_noise > 0:
+        qvel = env.qvel.copy()
+        qvel[6:] += np.random.default_rng(seed).normal(0.0, qvel_noise, env.model.nv - 6)
+        vec.set_state(0, env.qpos.copy(), qvel)
+        obs = vec.observe()[0]
+    sim, ref = [vec.body_positions()], [vec.reference_positions()]
+    sim_q, ref_q = [env.qpos.copy()], [vec.reference_qpos()]
+    ret, forces, torques, fell, unstable = 0.0, [], [], False, False
     while True:
         with torch.no_grad():
             action = policy.mean_action(obs[None]).numpy()[0]
         action = np.clip(action, env.action_space.low, env.action_space.high)
+        if not residual:
+            action[vec.num_hinges:] = 0.0
         obs, _, term, trunc, info = env.step(action)
-        if info.get("sim_unstable"):
+        if info["sim_unstable"]:
             unstable = fell = True
             break
         ret += info["reward/imitation"]
         forces.append(info["residual_force"])
-        sim.append(vec.body_positions().copy())
-        ref.append(vec.reference_positions().copy())
-        sim_q.append(env.data.qpos.copy())
-        ref_q.append(_ref_qpos(vec))
+        torques.append(info["residual_torque"])
+        sim.append(vec.body_positions())
+        ref.append(vec.reference_positions())
+        sim_q.append(env.qpos.copy())
+        ref_q.append(vec.reference_qpos())
         if term:
-            fell = True
+            fell = not info["clip_end"]
             break
         if trunc:
             break
     expected = int(vec.horizon()[0] - vec.episode_start[0]) + 1
     return Episode(np.array(sim), np.array(ref), np.array(sim_q), np.array(ref_q), ret,
-                   float(np.mean(forces)) if forces else 0.0, fell, unstable, expected)
+                   float(np.mean(forces)) if forces else 0.0, float(np.mean(torques)) if torques else 0.0,
+                   fell, unstable, expected)
 
 
-def _ref_qpos(vec) -> np.ndarray:
-    f, shift = vec.ref.index(vec.t[:1])
-    q = vec.ref.qpos[f[0]].copy()
-    q[:3] += shift[0]
-    return q
+def body_weight_newtons(env: ImitationEnv) -> float:
+    """The humanoid's weight m g (N), the natural unit of a residual force that holds it up."""
+    return float(env.model.body_subtreemass[0] * np.linalg.norm(env.model.opt.gravity))
 
 
 def evaluate(cfg: ImitateConfig, policy: GaussianMLPPolicy, episodes: int = 1, qvel_noise: float = 0.1,
              seed: int = 0) -> dict:
     """Metrics averaged over episodes. Episode 0 is the plain deterministic one; episodes 1.. start
     with Gaussian noise (``qvel_noise`` rad/s) on the joint velocities, so the success rate says how
-    robust the tracking is rather than repeating one deterministic outcome."""
+    robust the tracking is rather than repeating one deterministic outcome. The same episodes are run
+    again with the residual forces zeroed (``success_rate_no_residual``), so a body held up by residual
+    forces is not mistaken for tracking."""
     env = ImitationEnv(cfg.env_config())
     results = [run_episode(policy, env, qvel_noise if k else 0.0, seed + k) for k in range(episodes)]
+    unaided = [run_episode(policy, env, qvel_noise if k else 0.0, seed + k, residual=False) for k in range(episodes)]
+    weight = body_weight_newtons(env)
     env.close()
     per = [{
         "mpjpe_mm": mpjpe_mm(e.sim_positions, e.ref_positions),
         "mpjpe_global_mm": mpjpe_global_mm(e.sim_positions, e.ref_positions),
         "accel_err": acceleration_error_mm(e.sim_positions, e.ref_positions),
         "success_rate": float(imitation_success(e.sim_positions, e.ref_positions, e.fell, e.expected_frames)),
+        "success_rate_no_residual": float(imitation_success(u.sim_positions, u.ref_positions, u.fell,
+                                                            u.expected_frames)),
         "return": e.imitation_return,
         "residual_force_n": e.residual_force,
+        "residual_torque_nm": e.residual_torque,
+        "residual_force_pct_weight": 100.0 * e.residual_force / weight,
         "frames": float(len(e.sim_positions)),
         "sim_unstable": float(e.unstable),
-    } for e in results]
+    } for e, u in zip(results, unaided, strict=True)]
     out = {key: float(np.mean([p[key] for p in per])) for key in per[0]}
     out["episodes"] = episodes
     out["clip_frames"] = results[0].expected_frames

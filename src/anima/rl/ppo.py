@@ -15,8 +15,9 @@ One iteration:
    gradients clipped per group;
 5. log, call ``progress_fn``, checkpoint every ``checkpoint_every`` iterations.
 
-The behaviour log-probabilities are those the workers sampled with (brax does the same); only the values
-are recomputed under the updated normaliser.
+The behaviour log-probabilities are recomputed under the updated normaliser before the first gradient step
+(the workers sampled under the previous statistics; their log-probs would make ratio = 1 false for many
+samples before the policy has changed at all). Values are recomputed likewise.
 """
 
 from __future__ import annotations
@@ -275,6 +276,15 @@ def batched_value(policy: Policy, obs: Any, chunk: int = 8192) -> np.ndarray:
     return np.concatenate(out)
 
 
+@torch.no_grad()
+def batched_log_prob(policy: Policy, obs: Any, actions: Any, chunk: int = 8192) -> torch.Tensor:
+    """``policy.evaluate``'s log-probabilities of ``actions`` over a batch in chunks: float32 ``[B]``."""
+    n = _count(obs)
+    out = [policy.evaluate(take(obs, slice(s, s + chunk)), take(actions, slice(s, s + chunk)))[0].float()
+           for s in range(0, n, chunk)]
+    return torch.cat(out) if out else torch.zeros(0)
+
+
 @dataclass
 class Batch:
     """One iteration's training data, flattened to ``B = T * N`` samples (time-major)."""
@@ -306,10 +316,13 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
     adv, ret = compute_gae(
         ro.rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda
     )
+    actions = _flatten(ro.actions, structured)
+    sampled_log_probs = torch.from_numpy(ro.log_probs.reshape(-1))
+    log_probs = batched_log_prob(policy, obs, actions)
     batch = Batch(
         obs=obs,
-        actions=_flatten(ro.actions, structured),
-        log_probs=torch.from_numpy(ro.log_probs.reshape(-1)),
+        actions=actions,
+        log_probs=log_probs,
         advantages=torch.from_numpy(adv.reshape(-1)),
         returns=torch.from_numpy(ret.reshape(-1)),
         values=torch.from_numpy(values.reshape(-1).astype(np.float32)),
@@ -317,6 +330,9 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
     stats = {
         "losses/explained_variance": explained_variance(values.reshape(-1), ret.reshape(-1)),
         "charts/value_mean": float(values.mean()),
+        # how far the normaliser update moved the behaviour log-probs (the samples it would have mis-clipped)
+        "charts/logp_shift_clipped_frac": float(((log_probs - sampled_log_probs).exp() - 1).abs().gt(0.2).float()
+                                                .mean()) if log_probs.numel() else 0.0,
     }
     return batch, stats
 
@@ -594,6 +610,7 @@ class PPOTrainer:
             self.logger.log(self.state.iteration, metrics)
         if self.state.iteration % cfg.checkpoint_every == 0:
             self.save()
+        self.state.elapsed_s += time.perf_counter() - t2  # training time is wall-clock: logs and checkpoints too
         return metrics
 
     def done(self) -> bool:
@@ -607,7 +624,10 @@ class PPOTrainer:
             while not self.done():
                 metrics = self.iterate()
                 history.append(metrics)
-                if self.progress_fn is not None and self.progress_fn(self.state.iteration, metrics) is False:
+                started = time.perf_counter()
+                stop = self.progress_fn is not None and self.progress_fn(self.state.iteration, metrics) is False
+                self.state.elapsed_s += time.perf_counter() - started  # evaluations count as training time
+                if stop:
                     break
             self.save()
         finally:

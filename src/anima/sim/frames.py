@@ -1,8 +1,11 @@
 """Small quaternion (wxyz) and heading-frame helpers, written for speed in the env's step.
 
-The heading of a root orientation is the yaw about world +Z of its rotated +X axis. Features expressed
-in the heading frame (world rotated by -yaw) do not depend on where the humanoid faces, which is what
-makes an imitation policy generalize over a clip. Every function broadcasts over leading dimensions.
+The heading of a root orientation is the angle of its twist about world +Z (the swing-twist
+decomposition q = twist_z * swing): 2 atan2(q_z, q_w). Unlike the yaw of one rotated body axis, it stays
+put through a flip or a cartwheel (a rotation about any horizontal axis has no twist), and it is singular
+only at exact inversions about a horizontal axis (q_w = q_z = 0). Features expressed in the heading frame
+(world rotated by -heading) do not depend on where the humanoid faces, which is what makes an imitation
+policy generalize over a clip. Every function broadcasts over leading dimensions.
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ def conj(q: np.ndarray) -> np.ndarray:
 
 
 def yaw(q: np.ndarray) -> np.ndarray:
-    """Heading angle (rad) of the rotated +X axis about world +Z."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    """Heading angle (rad, in [-pi, pi]): the twist of ``q`` about world +Z."""
+    w, z = q[..., 0], q[..., 3]
+    sign = np.where(w < 0, -1.0, 1.0)  # q and -q are one rotation; w >= 0 keeps the angle in [-pi, pi]
+    return 2.0 * np.arctan2(sign * z, sign * w)
 
 
 def rotate_z(v: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
@@ -42,7 +46,7 @@ def to_heading(v: np.ndarray, heading: np.ndarray | float) -> np.ndarray:
 
 
 def dehead(q: np.ndarray) -> np.ndarray:
-    """q with its heading removed (the tilt), sign fixed so w >= 0."""
+    """q with its heading removed (the swing, whose z component is 0), sign fixed so w >= 0."""
     half = -0.5 * yaw(q)
     hw, hz = np.cos(half), np.sin(half)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -59,3 +63,10 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) of a^-1 b, elementwise over leading dims."""
     dot = np.abs(np.sum(a * b, axis=-1))
     return 2.0 * np.arccos(np.minimum(dot, 1.0))
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors [..., 3] by unit quaternions [..., 4] (v' = q v q^-1)."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)

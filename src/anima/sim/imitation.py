@@ -1,29 +1,33 @@
-"""Humanoid motion imitation with residual force control, as a gymnasium environment.
+"""Humanoid motion imitation with residual force control, as batched arrays and as a gymnasium env.
 
-One policy step = ``substeps`` MuJoCo steps (450 Hz physics, 30 Hz policy by default) in a single
-``mj_step`` call. The action is PD targets for every hinge (residual on the next reference pose by
-default, the thesis's AddAct) followed by the residual-force action of the chosen RFC mode:
+``ImitationVecEnv`` simulates N worlds of one MuJoCo model. Its physics sits behind one call per policy
+step (:mod:`anima.sim.physics`: ``substeps`` MuJoCo steps of every world in C, 450 Hz physics and a 30 Hz
+policy by default); observations, rewards and terminations are array operations over all worlds, with no
+Python loop over worlds or joints. ``ImitationEnv`` is the same env with the gymnasium API (N = 1).
+
+Action: PD targets for every hinge (residual on the next reference pose by default, the thesis's AddAct),
+then the residual-force action of the chosen RFC mode:
 
 - ``none``: nothing (the DeepMimic baseline),
-- ``implicit``: 6 numbers, a root wrench of up to ``residual_force_scale`` N / N m per unit,
-- ``explicit``: 6 numbers per body in ``explicit_bodies`` (contact point, force; body frame).
+- ``implicit``: 6 numbers, a root wrench of up to ``residual_force_scale`` N / N m per unit (force in the
+  heading frame, torque in the root frame), held over the substeps,
+- ``explicit``: 6 numbers per body in ``explicit_bodies`` (contact point, force; body frame), applied as a
+  world-frame wrench at the body's center of mass (``xfrc_applied``), so the force moves with the body
+  during the substeps.
 
-Observation (all heading-frame, so it does not depend on where the humanoid faces): root height, root
-tilt quaternion, hinge angles, root linear and angular velocity, hinge velocities, the phase (sin, cos),
-and the next reference frame: hinge-angle differences, root height, root tilt, root position offset,
-root velocities.
+Observation (heading frame of the simulated root, so it does not depend on where the humanoid faces):
+root height, root tilt, hinge angles, root linear and angular velocity, hinge velocities, the phase (sin,
+cos; ``phase_obs``), and the next reference frame: hinge-angle differences, root height, root tilt, the
+root position offset to the reference, root velocities, and the heading difference (sin, cos), so the
+policy can correct global drift and heading.
 
-``ImitationVecEnv`` steps N worlds of one model and computes observations and rewards with array
-operations over all of them, so the Python cost per world shrinks as N grows while physics stays one
-``mj_step`` call per world; ``ImitationEnv`` is the same env as a plain gymnasium env (N = 1).
-
-Episodes start at a random reference frame (reference-state initialization) and end when a body other
-than the feet touches the ground while its reference bone is higher than ``contact_allowance`` (a fall;
-hands may touch in a cartwheel because the reference puts them there), when the mean joint position
-error exceeds ``max_joint_error`` (a fall or drift), when the root drops ``fall_height`` below
-the clip's lowest root height, or when the simulation blows up (``info["sim_unstable"]``: non-finite or
-runaway velocities, or MuJoCo's own bad-acceleration reset). They are
-truncated at the clip's end (non-cyclic) or after ``episode_steps`` (cyclic clips loop).
+Episodes start at a random reference frame (reference-state initialization) and end (``terminated``)
+when a body other than the feet touches the floor while its reference bone is higher than
+``contact_allowance`` (a fall; contact sensors floor-vs-body), when the mean joint position error exceeds
+``max_joint_error``, when the root drops ``fall_height`` below the clip's lowest root height, when the
+simulation blows up (``info["sim_unstable"]``), or when a non-cyclic clip reaches its last frame
+(``info["clip_end"]``: nothing follows, so no value is bootstrapped past the clip). Cyclic clips loop
+with the root offset carried over and are truncated after ``episode_steps``.
 """
 
 from __future__ import annotations
@@ -39,10 +43,12 @@ import numpy as np
 
 from anima.config import option
 from anima.humanoid import HumanoidConfig, build_humanoid, load_preset, retarget
+from anima.humanoid.builder import FLOOR_NAME
 from anima.motion import load_motion
 from anima.paths import MOCAP_ASSETS
 from anima.sim import frames
-from anima.sim.control import apply_explicit_residual_forces, implicit_residual_wrench, stable_pd_torque
+from anima.sim.control import implicit_residual_wrench, stable_pd_torque
+from anima.sim.physics import BatchPhysics, LoopPhysics
 from anima.sim.reference import build_reference
 from anima.sim.rewards import (
     IMITATION_TERMS,
@@ -51,19 +57,19 @@ from anima.sim.rewards import (
     end_effector_reward,
     pose_reward,
     residual_reward,
+    residual_scale,
     root_pose_reward,
+    root_position_reward,
     root_velocity_reward,
     term_weights,
     velocity_reward,
 )
 
 RFC_MODES = ("none", "implicit", "explicit")
-BAD_QACC = mujoco.mjtWarning.mjWARN_BADQACC
 END_EFFECTOR_PATTERN = re.compile(r"foot|ankle|wrist|hand|head", re.IGNORECASE)
 FOOT_PATTERN = re.compile(r"foot|ankle|toe", re.IGNORECASE)
 DEFAULT_CLIP = str(MOCAP_ASSETS / "02_01.amc")
 DEFAULT_SKELETON = str(MOCAP_ASSETS / "08.asf")
-
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,8 @@ class ImitationConfig:
     clip: str = option(DEFAULT_CLIP, "motion clip (ASF/AMC, BVH, DeepMimic)")
     skeleton: str = option("", "skeleton file for an AMC clip (default: found next to it, else subject 08)")
     humanoid: str = option("cmu08", "humanoid preset the clip is retargeted onto")
+    source_fps: float = option(0.0, "capture rate of the clip file (0 = the reader's: the BVH frame time, CMU "
+                                    "AMC 120 Hz or 60 Hz for subjects 87-89)")
     start_frame: int = option(0, "first frame of the clip to use (source frame rate)")
     end_frame: int = option(0, "one past the last frame to use (0 = to the end)")
     sim_hz: float = option(450.0, "physics rate")
@@ -82,6 +90,7 @@ class ImitationConfig:
     residual_action: bool = option(True, "actions are offsets from the next reference pose (AddAct)")
     stable_pd: bool = option(False, "stable PD in Python per substep instead of MuJoCo's implicit PD")
     gain_scale: float = option(1.0, "multiplier on every PD gain")
+    phase_obs: bool = option(True, "observe the clip phase (single-clip imitation, as DeepMimic)")
     episode_steps: int = option(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
     max_joint_error: float = option(0.5, "end the episode when the mean joint error exceeds this (m)")
     contact_termination: bool = option(True, "end the episode when a body other than the feet touches the ground "
@@ -99,8 +108,8 @@ class ImitationConfig:
         problems = []
         if self.rfc not in RFC_MODES:
             problems.append(f"rfc must be one of {RFC_MODES}, not {self.rfc!r}")
-        if self.sim_hz <= 0 or self.policy_hz <= 0 or abs(self.sim_hz / self.policy_hz - round(self.sim_hz /
-                                                                                           self.policy_hz)) > 1e-6:
+        ratio = self.sim_hz / self.policy_hz if self.policy_hz > 0 else 0.0
+        if self.sim_hz <= 0 or self.policy_hz <= 0 or abs(ratio - round(ratio)) > 1e-6:
             problems.append("sim_hz must be a positive integer multiple of policy_hz")
         if self.episode_steps <= 0 or self.max_joint_error <= 0:
             problems.append("episode_steps and max_joint_error must be > 0")
@@ -121,41 +130,53 @@ class ImitationVecEnv:
         self.cfg = cfg
         self.num_envs = num_envs
         skeleton = load_preset(cfg.humanoid)
-        source = load_motion(cfg.clip, skeleton=cfg.skeleton or None)
+        source = load_motion(cfg.clip, skeleton=cfg.skeleton or None, fps=cfg.source_fps or None)
         if cfg.start_frame or cfg.end_frame:
             source = source.slice(cfg.start_frame, cfg.end_frame or None)
         motion = retarget(source, skeleton)
         hcfg = HumanoidConfig(timestep=1.0 / cfg.sim_hz, actuators=not cfg.stable_pd, gain_scale=cfg.gain_scale)
         self.humanoid = build_humanoid(skeleton, hcfg)
-        self.model = self.humanoid.model
-        self.datas = [mujoco.MjData(self.model) for _ in range(num_envs)]
         names = skeleton.names
+        self.is_foot = np.array([bool(FOOT_PATTERN.search(n)) for n in names])
+        self.fall_joints = np.flatnonzero(~self.is_foot)  # bodies whose floor contact may be a fall
+        self.model = self._with_fall_sensors(self.humanoid, self.fall_joints)
+        self.body_ids = self.humanoid.body_ids
         self.parent_index = skeleton.parents
         self.ee_index = np.array([i for i, n in enumerate(names) if END_EFFECTOR_PATTERN.search(n)])
-        self.ref = build_reference(motion, self.model, self.humanoid.body_ids, self.parent_index, self.ee_index,
+        self.ref = build_reference(motion, self.model, self.body_ids, self.parent_index, self.ee_index,
                                    cfg.policy_hz, cfg.ground_clearance)
         self.num_hinges = skeleton.num_dofs
-        self.geom_joint = np.full(self.model.ngeom, -1)
-        for j, body in enumerate(self.humanoid.body_ids):
-            self.geom_joint[self.model.geom_bodyid == body] = j
-        self.is_foot = np.array([bool(FOOT_PATTERN.search(n)) for n in names])
-        self.nonfoot_geom = np.zeros(self.model.ngeom, bool)  # bodies whose ground contact may be a fall
-        self.nonfoot_geom[self.geom_joint >= 0] = ~self.is_foot[self.geom_joint[self.geom_joint >= 0]]
-        self.body_pose_weight = np.array([cfg.reward.foot_pose_weight if FOOT_PATTERN.search(n) else 1.0
-                                          for n in names[1:]])
+        self.body_pose_weight = np.where(self.is_foot[1:], cfg.reward.foot_pose_weight, 1.0)
         self.weights = term_weights(cfg.reward, cfg.rfc)
+        self.k_residual = residual_scale(cfg.reward, cfg.rfc)
         self.explicit_ids = self._explicit_bodies(names)
         self.num_residual = {"none": 0, "implicit": 6, "explicit": 6 * len(self.explicit_ids)}[cfg.rfc]
         low = np.concatenate([np.full(self.num_hinges, -np.pi), np.full(self.num_residual, -1.0)])
         self.action_space = gym.spaces.Box(low.astype(np.float32), -low.astype(np.float32), dtype=np.float32)
+        if cfg.stable_pd:
+            self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep)
+        else:
+            self.physics = BatchPhysics(self.model, num_envs)
+        self._target = np.zeros((num_envs, self.num_hinges))
+        self._residual = np.zeros((num_envs, self.num_residual))
         self.t = np.zeros(num_envs, dtype=np.int64)
         self.episode_start = np.zeros(num_envs, dtype=np.int64)
         self.rngs = [np.random.default_rng(i) for i in range(num_envs)]
-        self._residual = np.zeros((num_envs, self.num_residual))
         for i in range(num_envs):
             self.reset_one(i, seed=i)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=self.observe().shape[1:],
                                                 dtype=np.float32)
+
+    @staticmethod
+    def _with_fall_sensors(humanoid, joints: np.ndarray) -> mujoco.MjModel:
+        """The humanoid's model plus one contact sensor (floor vs body, 'found') per body in ``joints``."""
+        spec = humanoid.spec.copy()
+        for j in joints:
+            body = spec.bodies[int(humanoid.body_ids[j])].name
+            spec.add_sensor(name=f"floor_contact_{body}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                            objtype=mujoco.mjtObj.mjOBJ_BODY, objname=body, reftype=mujoco.mjtObj.mjOBJ_GEOM,
+                            refname=FLOOR_NAME, intprm=[1, 0, 1])
+        return spec.compile()
 
     def _explicit_bodies(self, names: list[str]) -> np.ndarray:
         if self.cfg.rfc != "explicit":
@@ -181,156 +202,157 @@ class ImitationVecEnv:
             start = int(self.rngs[i].integers(0, last + 1)) if self.cfg.random_start else 0
         self.episode_start[i] = self.t[i] = start
         f, shift = self.ref.index(np.array([start]))
-        d = self.datas[i]
-        mujoco.mj_resetData(self.model, d)
-        d.qpos[:] = self.ref.qpos[f[0]]
-        d.qpos[:3] += shift[0]
-        d.qvel[:] = self.ref.qvel[f[0]]
-        mujoco.mj_forward(self.model, d)
+        qpos = self.ref.qpos[f].copy()
+        qpos[:, :3] += shift
+        self.set_state(i, qpos[0], self.ref.qvel[f[0]])
         self._residual[i] = 0.0
-        rows = np.array([i])
-        return self._observation(self._state(rows), self.t[rows])[0]
+        return self._observation(np.array([i]))[0]
+
+    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put world ``i`` at (qpos, qvel) (resets, or perturbations in evaluation)."""
+        self.physics.set_state(np.array([i]), qpos, qvel)
 
     def step_batch(self, actions: np.ndarray):
+        cfg, phys = self.cfg, self.physics
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        m, cfg = self.model, self.cfg
         f_next, _ = self.ref.index(self.t + 1)
         target = actions[:, : self.num_hinges]
-        if cfg.residual_action:
-            target = target + self.ref.qpos[f_next, 7:]
+        self._target = target + self.ref.qpos[f_next, 7:] if cfg.residual_action else target
         self._residual = actions[:, self.num_hinges:]
+        if not cfg.stable_pd:
+            phys.ctrl[:] = self._target
         if cfg.rfc == "implicit":
-            root_quat = np.stack([d.qpos[3:7] for d in self.datas])
-            wrench = implicit_residual_wrench(self._residual, root_quat, cfg.residual_force_scale)
-        resets = np.zeros(self.num_envs, bool)
-        fallen = np.zeros(self.num_envs, bool)
-        for i, d in enumerate(self.datas):
-            bad_before = d.warning[BAD_QACC].number
-            d.qfrc_applied[:] = 0.0
-            if cfg.rfc == "implicit":
-                d.qfrc_applied[:6] = wrench[i]
-            elif cfg.rfc == "explicit":
-                apply_explicit_residual_forces(m, d, self.explicit_ids, self._residual[i].reshape(-1, 6),
-                                               cfg.residual_force_scale, cfg.contact_point_scale)
-            if cfg.stable_pd:
-                self._step_stable_pd(d, target[i])
-            else:
-                d.ctrl[:] = target[i]
-                mujoco.mj_step(m, d, nstep=cfg.substeps)
-            resets[i] = d.warning[BAD_QACC].number > bad_before  # MuJoCo reset the state after a blow-up
-            if cfg.contact_termination and d.ncon:
-                fallen[i] = self._bad_contact(d, f_next[i])  # the frame the step lands on
-            mujoco.mj_kinematics(m, d)
+            phys.qfrc_applied[:, :6] = implicit_residual_wrench(self._residual, phys.qpos[:, 3:7],
+                                                                cfg.residual_force_scale)
+        elif cfg.rfc == "explicit":
+            phys.xfrc_applied[:, self.explicit_ids] = self._explicit_wrench()
+        unstable = phys.step(cfg.substeps)
         self.t += 1
         with np.errstate(invalid="ignore", over="ignore"):
-            state = self._state()
-            qpos, qvel = state[0], state[1]
-            unstable = resets | ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > 1e3)
-            reward, info = self._reward(state)
-            obs = self._observation(state, self.t)
-        err = info["joint_error"]
-        sunk = qpos[:, 2] < self.ref.min_root_height - cfg.fall_height
-        terminated = unstable | fallen | (err > cfg.max_joint_error) | sunk
+            reward, info = self._reward()
+            obs = self._observation()
+            fallen = self._fallen() if cfg.contact_termination else np.zeros(self.num_envs, bool)
+        sunk = phys.qpos[:, 2] < self.ref.min_root_height - cfg.fall_height
+        clip_end = (self.t >= self.horizon()) & (not self.ref.cyclic)
+        terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
         truncated = ~terminated & (self.t >= self.horizon())
         if unstable.any():
             obs[unstable], reward[unstable] = 0.0, 0.0
         info["sim_unstable"] = unstable.astype(float)
+        info["clip_end"] = (clip_end & ~unstable).astype(float)
         return obs, reward, terminated, truncated, info
 
-    def _bad_contact(self, d: mujoco.MjData, frame: int) -> bool:
-        """A non-foot body on the ground where the reference holds that bone clear of it."""
-        geoms = d.contact.geom[: d.ncon]
-        if not self.nonfoot_geom[geoms].any():  # the common case: only feet on the ground
-            return False
-        joints = self.geom_joint[geoms].max(axis=1)  # the floor maps to -1
-        joints = joints[joints >= 0]
-        return bool(np.any(~self.is_foot[joints] & (self.ref.bone_low[frame, joints] > self.cfg.contact_allowance)))
+    def _explicit_wrench(self) -> np.ndarray:
+        """World-frame (force, torque about the center of mass) [N, M, 6] of the explicit residual forces."""
+        phys, cfg = self.physics, self.cfg
+        action = self._residual.reshape(self.num_envs, -1, 6)
+        quat = phys.xquat[:, self.explicit_ids]
+        point = phys.xpos[:, self.explicit_ids] + frames.rotate(quat, action[..., :3] * cfg.contact_point_scale)
+        force = frames.rotate(quat, action[..., 3:] * cfg.residual_force_scale)
+        torque = np.cross(point - phys.xipos[:, self.explicit_ids], force)
+        return np.concatenate([force, torque], axis=-1)
 
-    def _step_stable_pd(self, d: mujoco.MjData, target: np.ndarray) -> None:
-        h, root_force = self.humanoid, d.qfrc_applied[:6].copy()
-        for _ in range(self.cfg.substeps):
-            d.qfrc_applied[6:] = stable_pd_torque(self.model, d, target, h.kp, h.kd, h.torque_limit)
-            d.qfrc_applied[:6] = root_force
-            mujoco.mj_step(self.model, d)
+    def _stable_pd_substep(self, i: int, data: mujoco.MjData) -> None:
+        """Stable PD torques added to the residual forces already in ``qfrc_applied`` (per substep)."""
+        h = self.humanoid
+        data.qfrc_applied[:] = self.physics.qfrc_applied[i]
+        data.qfrc_applied[6:] += stable_pd_torque(self.model, data, self._target[i], h.kp, h.kd, h.torque_limit)
+
+    def _fallen(self) -> np.ndarray:
+        """A non-foot body on the floor where the reference holds that bone clear of it."""
+        touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
+        f, _ = self.ref.index(self.t)
+        clear = self.ref.bone_low[f][:, self.fall_joints] > self.cfg.contact_allowance
+        return np.any(touching & clear, axis=1)
 
     # -- features ---------------------------------------------------------------------------------------
-    def _state(self, rows: np.ndarray | None = None):
-        datas = self.datas if rows is None else [self.datas[i] for i in rows]
-        ids = self.humanoid.body_ids
-        qpos = np.stack([d.qpos for d in datas])
-        qvel = np.stack([d.qvel for d in datas])
-        pos = np.stack([d.xpos[ids] for d in datas])
-        quat = np.stack([d.xquat[ids] for d in datas])
-        return qpos, qvel, pos, quat
-
     def observe(self) -> np.ndarray:
         """Observations [N, obs_dim] of the current states."""
-        return self._observation(self._state(), self.t)
+        return self._observation()
 
-    def _observation(self, state: tuple, t: np.ndarray) -> np.ndarray:
-        ref = self.ref
-        qpos, qvel, _, _ = state
+    def _observation(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        ref, phys = self.ref, self.physics
+        qpos, qvel = phys.qpos[rows], phys.qvel[rows]
         heading = frames.yaw(qpos[:, 3:7])
-        f_next, shift = ref.index(t + 1)
+        f_next, shift = ref.index(self.t[rows] + 1)
         rq, rv = ref.qpos[f_next], ref.qvel[f_next]
-        phase = 2 * np.pi * (f_next / max(ref.num_frames - 1, 1))
-        parts = (
+        dheading = ref.heading[f_next] - heading
+        parts = [
             qpos[:, 2:3], frames.dehead(qpos[:, 3:7]), qpos[:, 7:],
             frames.to_heading(qvel[:, :3], heading), qvel[:, 3:6], qvel[:, 6:],
-            np.sin(phase)[:, None], np.cos(phase)[:, None],
             rq[:, 7:] - qpos[:, 7:], rq[:, 2:3], ref.root_tilt[f_next],
             frames.to_heading(rq[:, :3] + shift - qpos[:, :3], heading),
-            ref.root_lin_vel[f_next], rv[:, 3:6],
-        )
-        return np.concatenate(parts, axis=1).astype(np.float32)
+            ref.root_lin_vel[f_next], rv[:, 3:6], np.sin(dheading)[:, None], np.cos(dheading)[:, None],
+        ]
+        if self.cfg.phase_obs:
+            phase = 2 * np.pi * (f_next / max(ref.num_frames - 1, 1))
+            parts += [np.sin(phase)[:, None], np.cos(phase)[:, None]]
+        return np.concatenate(parts, axis=1, dtype=np.float32)
 
-    def _reward(self, state: tuple) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        ref, k = self.ref, self.cfg.reward
+    def _reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        ref, k, phys = self.ref, self.cfg.reward, self.physics
         f, shift = ref.index(self.t)
-        qpos, qvel, pos, quat = state
+        qpos, qvel = phys.qpos, phys.qvel
+        pos, quat = phys.xpos[:, self.body_ids], phys.xquat[:, self.body_ids]
         rq, rv = ref.qpos[f], ref.qvel[f]
         heading = frames.yaw(qpos[:, 3:7])
         local = frames.local_quats(quat, self.parent_index)
         ee = frames.to_heading(pos[:, self.ee_index] - pos[:, :1], heading[:, None])
         terms = {
             "pose": pose_reward(frames.angle_between(local, ref.local_quat[f]), self.body_pose_weight, k.k_pose),
-            "vel": velocity_reward(qvel[:, 6:] - rv[:, 6:], k.k_vel),
             "ee": end_effector_reward(ee - ref.ee_local[f], k.k_ee),
             "root_pose": root_pose_reward(qpos[:, 2] - rq[:, 2],
                                           frames.angle_between(frames.dehead(qpos[:, 3:7]), ref.root_tilt[f]),
                                           k.k_root_height, k.k_root_quat),
             "root_vel": root_velocity_reward(frames.to_heading(qvel[:, :3], heading) - ref.root_lin_vel[f],
                                              qvel[:, 3:6] - rv[:, 3:6], k.k_root_lin, k.k_root_ang),
+            "root_pos": root_position_reward(qpos[:, :3] - (rq[:, :3] + shift), k.k_root_pos),
         }
+        if self.weights["vel"] > 0:
+            terms["vel"] = velocity_reward(qvel[:, 6:] - rv[:, 6:], k.k_vel)
         if self.cfg.rfc == "implicit":
-            terms["residual"] = residual_reward(self._residual, k.k_residual)
+            terms["residual"] = residual_reward(self._residual, self.k_residual)
         elif self.cfg.rfc == "explicit":
             per_body = self._residual.reshape(self.num_envs, -1, 6)
-            terms["residual"] = residual_reward(per_body[..., 3:].reshape(self.num_envs, -1), k.k_residual)
+            terms["residual"] = residual_reward(per_body[..., 3:].reshape(self.num_envs, -1), self.k_residual)
             terms["contact_point"] = residual_reward(per_body[..., :3].reshape(self.num_envs, -1),
                                                      k.k_contact_point)
         reward = combine(terms, self.weights)
         info = {f"reward/{name}": value for name, value in terms.items()}
-        info["reward/imitation"] = combine({n: terms[n] for n in IMITATION_TERMS}, self.weights)
+        info["reward/imitation"] = combine({n: terms[n] for n in IMITATION_TERMS if n in terms}, self.weights)
         err = pos - (ref.body_pos[f] + shift[:, None])
         info["joint_error"] = np.mean(np.sqrt(np.sum(err * err, axis=-1)), axis=-1)
-        info["residual_force"] = self._residual_force_newtons()
+        info.update(self._residual_magnitudes())
         return reward, info
 
-    def _residual_force_newtons(self) -> np.ndarray:
-        """Magnitude of the residual force (N): the root force (implicit) or the sum over bodies (explicit)."""
+    def _residual_magnitudes(self) -> dict[str, np.ndarray]:
+        """Residual force (N) and torque (N m) per world: the root wrench (implicit), or the sum over bodies of
+        the forces and of their torques about the root (explicit)."""
+        n, scale = self.num_envs, self.cfg.residual_force_scale
         if self.cfg.rfc == "none":
-            return np.zeros(self.num_envs)
-        forces = self._residual.reshape(self.num_envs, -1, 6)[..., 3:] if self.cfg.rfc == "explicit" else \
-            self._residual[:, None, :3]
-        return np.linalg.norm(forces, axis=-1).sum(-1) * self.cfg.residual_force_scale
+            return {"residual_force": np.zeros(n), "residual_torque": np.zeros(n)}
+        if self.cfg.rfc == "implicit":
+            return {"residual_force": np.linalg.norm(self._residual[:, :3], axis=-1) * scale,
+                    "residual_torque": np.linalg.norm(self._residual[:, 3:6], axis=-1) * scale}
+        phys = self.physics
+        wrench = phys.xfrc_applied[:, self.explicit_ids]
+        lever = phys.xipos[:, self.explicit_ids] - phys.xpos[:, self.body_ids[0]][:, None]
+        about_root = wrench[..., 3:] + np.cross(lever, wrench[..., :3])
+        return {"residual_force": np.linalg.norm(wrench[..., :3], axis=-1).sum(-1),
+                "residual_torque": np.linalg.norm(about_root, axis=-1).sum(-1)}
 
     def body_positions(self, i: int = 0) -> np.ndarray:
-        return self.datas[i].xpos[self.humanoid.body_ids]
+        return self.physics.xpos[i, self.body_ids].copy()
 
     def reference_positions(self, i: int = 0) -> np.ndarray:
         f, shift = self.ref.index(self.t[i:i + 1])
         return self.ref.body_pos[f[0]] + shift[0]
+
+    def reference_qpos(self, i: int = 0) -> np.ndarray:
+        f, shift = self.ref.index(self.t[i:i + 1])
+        q = self.ref.qpos[f[0]].copy()
+        q[:3] += shift[0]
+        return q
 
     def close(self) -> None:
         pass
@@ -356,8 +378,12 @@ class ImitationEnv(gym.Env):
         return self.vec.model
 
     @property
-    def data(self) -> mujoco.MjData:
-        return self.vec.datas[0]
+    def qpos(self) -> np.ndarray:
+        return self.vec.physics.qpos[0]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        return self.vec.physics.qvel[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -373,8 +399,9 @@ class ImitationEnv(gym.Env):
 
         if not hasattr(self, "_renderer"):
             self._renderer = Renderer(self.model)
-        mujoco.mj_comPos(self.model, self.data)
-        return self._renderer.render(self.data)
+        data = self.vec.physics.data(0)
+        mujoco.mj_forward(self.model, data)
+        return self._renderer.render(data)
 
     def close(self) -> None:
         if hasattr(self, "_renderer"):

@@ -8,11 +8,18 @@ force regularizers. Each term is a pure function of errors so it can be tested o
     end effect. r_e  = exp(-k_ee * sum_e ||p_e - p^_e||^2)                 feet, wrists, head rel. root, heading frame
     root pose   r_rp = exp(-k_root_height (h - h^)^2 - k_root_quat angle(tilt, tilt^)^2)
     root vel.   r_rv = exp(-k_root_lin ||v - v^||^2 - k_root_ang ||w - w^||^2)  heading frame / root frame
-    residual    r_vf = exp(-k_residual ||a~||^2)                            normalized residual action
+    root pos.   r_g  = exp(-k_root_pos ||p_root - p^_root||^2)               global root position (drift)
+    residual    r_vf = exp(-k_vf ||a~||^2)                                  normalized residual action
     contact pt. r_cp = exp(-k_contact_point sum_j ||e_j||^2)                explicit RFC only
 
-The imitation return the thesis plots excludes the regularizers: ``imitation`` normalizes the first five
-terms by their own weights.
+The regularizer constants depend on the RFC mode, as in the thesis code (digest 2.1 (f)): implicit
+w_vf 0.05, k_vf 1 on the 6-D root wrench; explicit w_vf 0.1, k_vf 20 on the forces, plus w_cp 0.1, k_cp 10 on
+the contact points. The global root-position term is anima's addition (not in the thesis code): without
+it nothing pulls a policy back onto the reference's path, and global MPJPE drifts 5-10x above the
+root-relative one.
+
+The imitation return the thesis plots excludes the regularizers: ``imitation`` normalizes the tracking
+terms (``IMITATION_TERMS``) by their own weights.
 """
 
 from __future__ import annotations
@@ -31,8 +38,10 @@ class RewardConfig:
     w_ee: float = option(0.3, "weight of the end-effector term")
     w_root_pose: float = option(0.05, "weight of the root height + tilt term")
     w_root_vel: float = option(0.1, "weight of the root velocity term")
-    w_residual: float = option(0.05, "weight of the residual force regularizer (0 when rfc=none)")
-    w_contact_point: float = option(0.1, "weight of the contact point regularizer (explicit RFC)")
+    w_root_pos: float = option(0.1, "weight of the global root position term")
+    w_residual_implicit: float = option(0.05, "weight of the residual wrench regularizer (rfc=implicit)")
+    w_residual_explicit: float = option(0.1, "weight of the residual force regularizer (rfc=explicit)")
+    w_contact_point: float = option(0.1, "weight of the contact point regularizer (rfc=explicit)")
     k_pose: float = option(2.0, "scale of the pose error")
     k_vel: float = option(0.005, "scale of the joint velocity error")
     k_ee: float = option(20.0, "scale of the end-effector error (m^-2)")
@@ -40,8 +49,10 @@ class RewardConfig:
     k_root_quat: float = option(300.0, "scale of the root tilt error (rad^-2)")
     k_root_lin: float = option(1.0, "scale of the root linear velocity error")
     k_root_ang: float = option(0.1, "scale of the root angular velocity error")
-    k_residual: float = option(1.0, "scale of the normalized residual action (implicit 1, explicit 20)")
-    k_contact_point: float = option(10.0, "scale of the contact point offsets (explicit RFC)")
+    k_root_pos: float = option(10.0, "scale of the global root position error (m^-2)")
+    k_residual_implicit: float = option(1.0, "scale of the normalized residual wrench (rfc=implicit)")
+    k_residual_explicit: float = option(20.0, "scale of the normalized residual forces (rfc=explicit)")
+    k_contact_point: float = option(10.0, "scale of the contact point offsets (rfc=explicit)")
     foot_pose_weight: float = option(0.2, "per-body factor c_b on foot rotation errors")
 
 
@@ -65,6 +76,11 @@ def root_pose_reward(height_err: np.ndarray, tilt_angle_err: np.ndarray, k_heigh
     return np.exp(-k_height * height_err**2 - k_quat * tilt_angle_err**2)
 
 
+def root_position_reward(pos_err: np.ndarray, k: float) -> np.ndarray:
+    """``pos_err`` [..., 3] global root position error (m)."""
+    return np.exp(-k * np.sum(pos_err * pos_err, axis=-1))
+
+
 def root_velocity_reward(lin_err: np.ndarray, ang_err: np.ndarray, k_lin: float, k_ang: float) -> np.ndarray:
     return np.exp(-k_lin * np.sum(lin_err * lin_err, axis=-1) - k_ang * np.sum(ang_err * ang_err, axis=-1))
 
@@ -80,15 +96,21 @@ def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarr
     return sum(weights[name] * terms[name] for name in used) / max(total, 1e-12)
 
 
-IMITATION_TERMS = ("pose", "vel", "ee", "root_pose", "root_vel")
+IMITATION_TERMS = ("pose", "vel", "ee", "root_pose", "root_vel", "root_pos")
 
 
 def term_weights(cfg: RewardConfig, rfc: str) -> dict[str, float]:
     """Weights per term name for an RFC mode (``none`` drops the regularizers)."""
     weights = {"pose": cfg.w_pose, "vel": cfg.w_vel, "ee": cfg.w_ee, "root_pose": cfg.w_root_pose,
-               "root_vel": cfg.w_root_vel}
-    if rfc != "none":
-        weights["residual"] = cfg.w_residual
+               "root_vel": cfg.w_root_vel, "root_pos": cfg.w_root_pos}
+    if rfc == "implicit":
+        weights["residual"] = cfg.w_residual_implicit
     if rfc == "explicit":
+        weights["residual"] = cfg.w_residual_explicit
         weights["contact_point"] = cfg.w_contact_point
     return weights
+
+
+def residual_scale(cfg: RewardConfig, rfc: str) -> float:
+    """k_vf of the residual regularizer for an RFC mode."""
+    return cfg.k_residual_explicit if rfc == "explicit" else cfg.k_residual_implicit

@@ -1,0 +1,135 @@
+"""The physics of N worlds of one model behind one call per policy step.
+
+Envs see only this interface: state and input arrays ``[N, ...]`` (``qpos``, ``qvel``, ``ctrl``,
+``qfrc_applied``, ``xfrc_applied``) that they read and write in place, derived arrays refreshed at the
+new state by :meth:`step` (``xpos``, ``xquat``, ``xipos``, ``sensordata``), :meth:`step` itself, and
+:meth:`set_state` for resets. Nothing else of MuJoCo leaks into observations, rewards or PPO, so a GPU
+backend (MuJoCo Warp) can implement the same attributes on device arrays.
+
+:class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
+(qpos, qvel, warmstart, inputs) in rows and steps all of them in C with one Python call, bit-identical to a
+loop over one ``MjData`` per world. :class:`LoopPhysics` is the same interface over one ``MjData`` per
+world with a Python hook before every substep, for controllers that must run per substep (stable PD).
+
+Blow-ups: MuJoCo resets a world whose positions, velocities or accelerations become bad and raises a
+warning; :meth:`step` returns a mask of the worlds where that happened (or where the state is non-finite
+or runaway), so the env ends those episodes instead of training on a teleported body.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+WARNING_COUNT = 1  # mjWarningStat columns: (lastinfo, number)
+BAD_STATE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                       mujoco.mjtWarning.mjWARN_BADQACC)]
+MAX_SPEED = 1e3  # rad/s or m/s: no motion of a human body reaches it; a state beyond it is a blow-up
+STATE_FIELDS = ("qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied")
+DERIVED_FIELDS = ("xpos", "xquat", "xipos", "sensordata")
+
+
+def runaway(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """Worlds [N] whose state is non-finite or faster than any body moves."""
+    with np.errstate(invalid="ignore"):
+        return ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > MAX_SPEED)
+
+
+class BatchPhysics:
+    """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker)."""
+
+    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1):
+        self.model = model
+        self.num_worlds = num_worlds
+        self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread)
+        for name in STATE_FIELDS + DERIVED_FIELDS:
+            setattr(self, name, self.batch.bind(name))
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_POS)
+
+    def step(self, nstep: int) -> np.ndarray:
+        """Advance every world ``nstep`` substeps with the current inputs; derived arrays then describe
+        the new state. Returns the worlds that blew up [N] (their state is not to be trusted)."""
+        before = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1)
+        failed = np.zeros(self.num_worlds, bool)
+        try:
+            self.batch.step(nstep=nstep, stage=mujoco.mjtStage.mjSTAGE_POS)
+        except mjbatch.SimulationError as exc:  # a MuJoCo error in some worlds: the others ran to completion
+            failed[exc.ids] = True
+        reset = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1) > before
+        return failed | reset | runaway(self.qpos, self.qvel)
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put worlds ``ids`` at (qpos, qvel) with zero inputs and a fresh solver warmstart."""
+        ids = np.asarray(ids, dtype=np.int64)
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_POS)
+
+    def refresh(self, ids: np.ndarray) -> None:
+        """Recompute derived arrays after a direct write to the state of worlds ``ids``."""
+        self.batch.forward(np.asarray(ids, dtype=np.int64), stage=mujoco.mjtStage.mjSTAGE_POS)
+
+    def data(self, world: int) -> mujoco.MjData:
+        """A materialized copy of one world (to render it or hand it to any MuJoCo function)."""
+        return self.batch.get_data(world)
+
+
+class LoopPhysics:
+    """The :class:`BatchPhysics` interface over one ``MjData`` per world, calling ``before_substep(world,
+    data)`` before every substep (per-substep control in Python; slower, used for stable PD)."""
+
+    def __init__(self, model: mujoco.MjModel, num_worlds: int,
+                 before_substep: Callable[[int, mujoco.MjData], None]):
+        self.model = model
+        self.num_worlds = num_worlds
+        self.datas = [mujoco.MjData(model) for _ in range(num_worlds)]
+        self.before_substep = before_substep
+        for name in STATE_FIELDS + DERIVED_FIELDS:
+            shape = getattr(self.datas[0], name).shape
+            setattr(self, name, np.zeros((num_worlds, *shape)))
+        for i in range(num_worlds):
+            mujoco.mj_forward(model, self.datas[i])
+            self._read(i)
+
+    def _read(self, i: int) -> None:
+        d = self.datas[i]
+        for name in STATE_FIELDS + DERIVED_FIELDS:
+            getattr(self, name)[i] = getattr(d, name)
+
+    def step(self, nstep: int) -> np.ndarray:
+        blew_up = np.zeros(self.num_worlds, bool)
+        for i, d in enumerate(self.datas):
+            before = sum(d.warning[w].number for w in BAD_STATE_WARNINGS)
+            for name in ("ctrl", "qfrc_applied", "xfrc_applied"):
+                getattr(d, name)[:] = getattr(self, name)[i]
+            for _ in range(nstep):
+                self.before_substep(i, d)
+                mujoco.mj_step(self.model, d)
+            mujoco.mj_fwdPosition(self.model, d)  # derived arrays at the new state, as BatchPhysics gives
+            mujoco.mj_sensorPos(self.model, d)
+            blew_up[i] = sum(d.warning[w].number for w in BAD_STATE_WARNINGS) > before
+            self._read(i)
+        return blew_up | runaway(self.qpos, self.qvel)
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        for k, i in enumerate(np.atleast_1d(ids)):
+            d = self.datas[i]
+            mujoco.mj_resetData(self.model, d)
+            d.qpos[:] = np.reshape(qpos, (-1, self.model.nq))[k]
+            d.qvel[:] = np.reshape(qvel, (-1, self.model.nv))[k]
+            mujoco.mj_forward(self.model, d)
+            self._read(i)
+
+    def refresh(self, ids: np.ndarray) -> None:
+        for i in np.atleast_1d(ids):
+            d = self.datas[i]
+            d.qpos[:], d.qvel[:] = self.qpos[i], self.qvel[i]
+            mujoco.mj_forward(self.model, d)
+            self._read(i)
+
+    def data(self, world: int) -> mujoco.MjData:
+        return self.datas[world]
