@@ -25,9 +25,13 @@ def clips() -> dict[str, Path]:
     data = data_root()
     if data is not None:
         amc = data / "mocap" / "cmu_rfc" / "amc"
-        out.update({"backflip": amc / "88_01.amc", "cartwheel": amc / "90_02.amc", "ballet": amc / "05_06.amc",
-                    "handspring": amc / "90_11.amc", "jumpkick": amc / "90_05.amc"})
+        out.update({name: amc / f"{trial}.amc" for name, trial in AGILE_CLIPS.items()})
     return out
+
+
+# the thesis's eight agile clips (RFC's labels), all in ../shared/data/mocap/cmu_rfc, played on subject 08
+AGILE_CLIPS = {"ballet1": "05_06", "ballet2": "05_07", "ballet3": "05_13", "backflip": "88_01",
+               "cartwheel": "90_02", "jumpkick": "90_05", "sideflip": "90_08", "handspring": "90_11"}
 
 
 def anima(*args: str) -> str:
@@ -40,11 +44,12 @@ def anima(*args: str) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=6.0, help="training budget per run")
-    ap.add_argument("--clips", nargs="*", default=["walk", "backflip", "cartwheel", "ballet"])
+    ap.add_argument("--clips", nargs="*", default=["walk", "backflip", "cartwheel", "ballet1"])
     ap.add_argument("--modes", nargs="*", default=["implicit", "explicit", "none"])
     ap.add_argument("--seeds", nargs="*", type=int, default=[0])
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--torch-threads", type=int, default=1, help="threads of the PPO update")
+    ap.add_argument("--envs-per-worker", type=int, default=32, help="worlds batched in each rollout worker")
     args = ap.parse_args()
     available = clips()
     (ROOT / "results").mkdir(parents=True, exist_ok=True)
@@ -65,7 +70,7 @@ def main() -> None:
                 # one update thread: on cores shared with other jobs an OpenMP pool is several times slower
                 anima("imitate", str(available[clip]), "--rfc", mode, "--seed", str(seed), "--minutes",
                       str(args.minutes), "--out", str(run), "--resume", "--no-progress", "--torch-threads",
-                      str(args.torch_threads))
+                      str(args.torch_threads), "--envs-per-worker", str(args.envs_per_worker))
                 metrics = json.loads(anima("evaluate", str(run), "--json", "--episodes", str(args.episodes)))
                 result.write_text(json.dumps(metrics) + "\n")
                 print(name, {k: metrics[k] for k in ("mpjpe_mm", "success_rate", "return")}, flush=True)
