@@ -75,3 +75,19 @@ def test_stick_figure_video(tmp_path):
     for layout, name in (("grid", "x.mp4"), ("overlay", "x.gif")):
         out = write_forecast_video(tmp_path / name, window, futures, spec, layout=layout)
         assert out.is_file() and out.stat().st_size > 0
+
+
+SAMPLERS = [p for p in SHIPPED if p.stem.endswith(("_dlow", "_dsf"))]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 11: the shipped samplers were trained context-blind; the retrained "
+                   "ones must pass (strict: this marker has to go when they ship)")
+@pytest.mark.parametrize("path", SAMPLERS, ids=[p.stem for p in SAMPLERS])
+def test_shipped_sampler_codes_vary_with_the_test_context(data_dir, path):
+    from anima.forecast.data import load_dataset
+    from anima.forecast.evaluate import context_spread
+
+    fc = Forecaster.load(path)
+    data = load_dataset(fc.payload["dataset"])
+    spread = context_spread(fc, data.test_windows[:64, : fc.spec.t_his])
+    assert spread["across_contexts"] > 0.02 * spread["across_maps"]
