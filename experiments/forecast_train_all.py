@@ -1,21 +1,21 @@
-"""Train CVAE -> DLow -> DSF on HumanEva-I, then on CMU, each stage within a wall-clock budget; resumable.
+"""Reproduce the shipped forecasting checkpoints: CVAE -> DLow -> DSF on HumanEva-I, then on CMU; resumable.
 
-    OMP_NUM_THREADS=1 nohup python3 experiments/forecast_train_all.py > runs/forecast/train_all.log 2>&1 &
+    OMP_NUM_THREADS=1 nohup nice -n 19 python3 experiments/forecast_train_all.py > runs/forecast/train_all.log 2>&1 &
 
-Each stage trains into ``runs/forecast/<dataset>_<model>`` (DSF and DLow over that dataset's CVAE run).
-Before a fresh stage, a few optimization steps are timed and the epoch count is set so the stage fits its
-budget (the learning-rate schedule then ends where the stage ends); ``max_minutes`` (1.3 x the budget) is a
-safety stop when the machine gets slower. Killed and restarted, the script resumes the unfinished stage from
-its last epoch checkpoint and skips finished ones. After each stage the small shipped checkpoint
-(float16, no optimizer state) is written to ``src/anima/assets/pretrained/forecast/<dataset>_<model>.pt``.
+Each stage trains into ``runs/forecast/<run name>`` (DSF and DLow over that dataset's CVAE run, i.e. its
+best-validation ``best.pt``). Before a fresh stage, a few optimization steps are timed and the epoch count is
+set so the stage fits its budget (the learning-rate schedule then ends where the stage ends); ``max_minutes``
+(1.3 x the budget) is a safety stop when the machine gets slower. Killed and restarted, the script resumes the
+unfinished stage from its last epoch checkpoint and skips finished ones. The budgets add up to the issue's
+1.5 h of CPU; ``--scale`` multiplies them.
 
-``--only humaneva`` / ``--only cmu`` restricts the datasets; ``--scale 0.5`` halves every budget.
-
-History: the first run (docs/results/forecast.md) shipped stage 2 (DLow, thesis weight lambda_d = 50). Its
-diversity energy levelled off, so one more run with lambda_d = 100 was made with
-``anima forecast train --dataset humaneva --model dlow --lambda-d 100 --epochs 9
---cvae runs/forecast/humaneva_cvae --out runs/forecast/humaneva_dlow_ld100``; that is stage 3 below and
-the shipped HumanEva-I DLow. Stage 2 is kept as the lambda_d = 50 reference and is not shipped.
+Recipe (issue 11): the CVAE with the authors' non-residual (300, 200) decoder; DLow and DSF samplers 256 wide
+with unscaled heads at lr 2e-4, lambda_d = 50 (the thesis weight). Every choice is made on the validation
+split carved out of the training sequences (``anima.forecast.data.carve_validation``): each run keeps its
+lowest-validation-loss epoch as ``best.pt``. ``--ship`` then copies a stage's ``best.pt`` (float16, no
+optimizer state) to ``src/anima/assets/pretrained/forecast/<dataset>_<model>.pt``; the shipped files of
+before issue 11 were trained on all of ``Train/*`` (validation windows included), so they are not compared
+on validation.
 """
 
 from __future__ import annotations
@@ -33,21 +33,20 @@ from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_from_dict
 from anima.forecast.config import TrainConfig
 from anima.forecast.data import load_dataset
-from anima.forecast.models import shipped_payload
+from anima.forecast.models import resolve_checkpoint, shipped_payload
 from anima.forecast.train import _Task, train
 from anima.paths import PRETRAINED
 
 RUNS = Path("runs/forecast")
-# (dataset, model, budget minutes, config overrides, run name, shipped); "epochs" in the overrides skips the
+# (dataset, model, budget minutes, config overrides, run name); "epochs" in the overrides skips the
 # timing trial and fixes the epoch count.
 STAGES = [
-    ("humaneva", "cvae", 12.0, {}, "humaneva_cvae", True),
-    ("humaneva", "dlow", 12.0, {}, "humaneva_dlow", False),
-    ("humaneva", "dlow", 6.0, {"lambda_d": 100.0, "epochs": 9}, "humaneva_dlow_ld100", True),
-    ("humaneva", "dsf", 8.0, {}, "humaneva_dsf", True),
-    ("cmu", "cvae", 8.0, {}, "cmu_cvae", True),
-    ("cmu", "dlow", 7.0, {}, "cmu_dlow", True),
-    ("cmu", "dsf", 5.0, {}, "cmu_dsf", True),
+    ("humaneva", "cvae", 20.0, {"dec_mlp": (300, 200), "residual": False}, "humaneva_cvae"),
+    ("humaneva", "dlow", 20.0, {}, "humaneva_dlow"),
+    ("humaneva", "dsf", 12.0, {}, "humaneva_dsf"),
+    ("cmu", "cvae", 15.0, {"dec_mlp": (300, 200), "residual": False}, "cmu_cvae"),
+    ("cmu", "dlow", 15.0, {}, "cmu_dlow"),
+    ("cmu", "dsf", 8.0, {}, "cmu_dsf"),
 ]
 
 
@@ -107,7 +106,7 @@ def run_stage(dataset: str, model: str, budget: float, overrides: dict, name: st
 
 
 def ship(run: Path, dataset: str, model: str, ship_dir: Path = PRETRAINED / "forecast") -> Path:
-    payload = load_checkpoint(run / "checkpoint.pt")
+    payload = load_checkpoint(resolve_checkpoint(run))
     small = shipped_payload(payload)
     small["cvae_source"] = f"{dataset}_cvae.pt" if model != "cvae" else None
     dest = Path(ship_dir) / f"{dataset}_{model}.pt"
@@ -120,18 +119,19 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=("humaneva", "cmu"), default=None)
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every stage budget")
+    parser.add_argument("--ship", action="store_true", help="copy each finished stage's best.pt to --ship-dir")
     parser.add_argument("--ship-dir", type=Path, default=PRETRAINED / "forecast", help="where shipped copies go")
     args = parser.parse_args()
     torch.set_num_threads(1)
     RUNS.mkdir(parents=True, exist_ok=True)
     cache: dict[str, object] = {}
-    for dataset, model, budget, overrides, name, shipped in STAGES:
+    for dataset, model, budget, overrides, name in STAGES:
         if args.only and dataset != args.only:
             continue
         if dataset not in cache:
             cache[dataset] = load_dataset(dataset)
         run = run_stage(dataset, model, budget * args.scale, overrides, name, cache[dataset])
-        if shipped:
+        if args.ship:
             ship(run, dataset, model, args.ship_dir)
     log("all stages done")
     return 0

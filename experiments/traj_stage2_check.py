@@ -4,7 +4,9 @@
 
 Takes the frozen CVAE of the shipped ``<scene>.ckpt`` as stage 1 (that file's stage 2 was trained with the
 KL averaged over K, the defect), trains a new stage 2 on it with the current code and the shipped stage's
-schedule (4 epochs, lr halved every 2, 128 agent slots, 210 s of training), then scores on the scene's
+schedule (4 epochs, lr halved every 2, 128 agent slots) for the same number of optimizer steps as the shipped
+stage 2 (read from its checkpoint; a step count, not a time budget, so a loaded machine changes nothing but
+the wall-clock), then scores on the scene's
 **val** files (K = 20): stage 1 (20 prior samples), the shipped stage 2, and the new stage 2 at its best
 validation epoch. Prints one JSON object with the three scores and the commands; never reads the test files.
 Resumable: rerunning continues the stage-2 run.
@@ -23,8 +25,7 @@ import torch
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.paths import PRETRAINED
 
-STAGE2 = ["--epochs", "4", "--lr-decay-every", "2", "--agents-per-batch", "128", "--time-budget-s", "210",
-          "--checkpoint-every", "25"]
+STAGE2 = ["--epochs", "4", "--lr-decay-every", "2", "--agents-per-batch", "128", "--checkpoint-every", "25"]
 TRAJ = [sys.executable, "-m", "anima.traj"]
 
 
@@ -56,8 +57,9 @@ def main() -> None:
     torch.set_num_threads(1)
     run = args.out or Path(f"runs/issue11/traj-{args.scene}")
     stage1_from_shipped(args.scene, run)
+    steps = load_checkpoint(PRETRAINED / "traj" / f"{args.scene}.ckpt")["trained"]["global_step"]
     train = [*TRAJ, "train", "--resume", "--no-progress", "--scene", args.scene, "--out", str(run),
-             "--stage", "2", *STAGE2]
+             "--stage", "2", *STAGE2, "--time-budget-s", "0", "--max-steps", str(steps)]
     subprocess.run(train, check=True)
     print(json.dumps({
         "scene": args.scene,
