@@ -1,0 +1,135 @@
+"""Stage IV, global optimization of cameras and egocentric trajectories (thesis ch. 6, digest §6.1).
+
+Variables, per sample ``b`` of a batch: the egocentric trajectory ``psi [B, T]`` (dx, dy, z, 6D tilt, heading
+change as an angle) and per-frame world-to-camera extrinsics (6D rotation, translation). Body poses stay as
+the infiller gave them, so the joints are ``X_t = R_root_t L_t + tau_t`` with the root-frame joints ``L``
+fixed. The energy (every residual divided by a scale of its expected size, so weights near 1 balance):
+
+    E = w_2d   mean_{visible t, j, conf >= 0.3} conf * ||Pi(C_t X_tj) - x~_tj||^2 / s_px^2
+      + w_rot  mean_{visible t} ||R_c,t R_root,t - R~_t||_F^2 / s_rot^2                      (E_traj, rotation)
+      + w_trans mean_{visible t} ||R_c,t tau_t + t_c,t - tau~_t||^2 / s_trans^2                (E_traj, translation)
+      + w_reg  mean_{t >= 1} sum_k ((psi_tk - psi^_tk) / s_k)^2        (E_reg; the initial xy/heading are free)
+      + w_smooth mean_t (||R_c,t+1 - R_c,t||_F^2 + ||c_t+1 - c_t||^2) / s_cam^2                 (E_cam, smoothness)
+      + w_roll mean_t (x-axis of camera t . world up)^2 / s_roll^2                             (E_cam, uprightness)
+
+E_cam's uprightness is written as a roll penalty (the camera's x axis horizontal) instead of the thesis's
+``<C^y, Y>``, which would also push the pitch to zero although filming cameras tilt (a [decide] of digest
+§6.7). Cameras start from ``C_t = T~_t T_t^-1`` (the estimate composed with the predicted world pose) on
+visible frames, interpolated across hidden ones. Two Adam stages as in the digest's [code] table: cameras
+only, then cameras and trajectories.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from anima.glamr.config import OptimConfig
+from anima.glamr.geometry import ego_to_global, matrix_to_6d, project_torch, rot6d_to_matrix
+from anima.motion.rotations import matrix_to_quat, quat_continuous, quat_to_matrix, slerp
+
+KEYPOINT_MIN_CONF = 0.3
+
+
+def _interp_cameras(rot: np.ndarray, trans: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fill cameras on frames where ``known`` is False: camera centres linearly, rotations by slerp, ends held."""
+    t = np.arange(len(rot))
+    idx = np.flatnonzero(known)
+    centers = -np.einsum("tji,tj->ti", rot, trans)
+    centers = np.stack([np.interp(t, idx, centers[idx, k]) for k in range(3)], axis=1)
+    quat = quat_continuous(matrix_to_quat(rot[idx]))
+    pos = np.interp(t, idx, np.arange(len(idx)))
+    i0 = np.floor(pos).astype(int)
+    i1 = np.minimum(i0 + 1, len(idx) - 1)
+    rot_all = quat_to_matrix(slerp(quat[i0], quat[i1], pos - i0))
+    return rot_all, -np.einsum("tij,tj->ti", rot_all, centers)
+
+
+def initial_cameras(root_pos: np.ndarray, root_rot: np.ndarray, est_pos: np.ndarray, est_quat: np.ndarray,
+                    visible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World-to-camera ``(R [T, 3, 3], t [T, 3])`` that map the predicted world root onto the estimates."""
+    rot = np.zeros_like(root_rot)
+    trans = np.zeros_like(root_pos)
+    v = visible
+    rot[v] = quat_to_matrix(est_quat[v]) @ np.swapaxes(root_rot[v], -1, -2)
+    trans[v] = est_pos[v] - np.einsum("tij,tj->ti", rot[v], root_pos[v])
+    return _interp_cameras(rot, trans, visible)
+
+
+def _ego_angle_form(ego: torch.Tensor) -> dict[str, torch.Tensor]:
+    return {"dxy": ego[..., :2], "z": ego[..., 2:3], "tilt": ego[..., 3:9],
+            "dphi": torch.atan2(ego[..., 10], ego[..., 9])}
+
+
+def _ego_from_angle_form(p: dict[str, torch.Tensor]) -> torch.Tensor:
+    return torch.cat([p["dxy"], p["z"], p["tilt"], torch.cos(p["dphi"])[..., None], torch.sin(p["dphi"])[..., None]],
+                     dim=-1)
+
+
+@dataclasses.dataclass
+class Problem:
+    """Inputs of one optimization, batched over ``B`` samples of one sequence (torch, float32)."""
+
+    local_joints: torch.Tensor  # [B, T, J, 3] root-frame joints of the infilled bodies
+    ego: torch.Tensor  # [B, T, 11] predicted egocentric trajectories
+    kp2d: torch.Tensor  # [T, J, 2]
+    kp_weight: torch.Tensor  # [T, J] confidence on visible frames with conf >= 0.3, else 0
+    est_rot: torch.Tensor  # [T, 3, 3] camera-frame root rotation estimates
+    est_pos: torch.Tensor  # [T, 3]
+    visible: torch.Tensor  # [T] bool
+    intrinsics: torch.Tensor  # [3, 3]
+
+
+def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_rot6: torch.Tensor,
+           cam_trans: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+    """The energy of the module docstring for the current variables; returns (scalar, terms)."""
+    pos, rot = ego_to_global(_ego_from_angle_form(traj))
+    cam_rot = rot6d_to_matrix(cam_rot6)
+    joints = torch.einsum("btij,btnj->btni", rot, prob.local_joints) + pos[..., None, :]
+    uv, _ = project_torch(joints, cam_rot, cam_trans, prob.intrinsics)
+    e2d = (prob.kp_weight * ((uv - prob.kp2d) / cfg.s_px).pow(2).sum(-1)).sum((-1, -2))
+    e2d = (e2d / prob.kp_weight.sum().clamp(min=1.0)).mean()
+    v = prob.visible
+    root_cam_rot = cam_rot[:, v] @ rot[:, v]
+    e_rot = ((root_cam_rot - prob.est_rot[v]) / cfg.s_rot).pow(2).sum((-1, -2)).mean()
+    root_cam = torch.einsum("btij,btj->bti", cam_rot[:, v], pos[:, v]) + cam_trans[:, v]
+    e_trans = ((root_cam - prob.est_pos[v]) / cfg.s_trans).pow(2).sum(-1).mean()
+    ref = _ego_angle_form(prob.ego)
+    scales = {"dxy": cfg.s_dxy, "z": cfg.s_z, "tilt": cfg.s_tilt, "dphi": cfg.s_dphi}
+    e_reg = sum(((traj[k][:, 1:] - ref[k][:, 1:]) / s).pow(2).reshape(traj[k].shape[0], -1).mean()
+                for k, s in scales.items())
+    centers = -torch.einsum("btji,btj->bti", cam_rot, cam_trans)
+    e_smooth = ((cam_rot[:, 1:] - cam_rot[:, :-1]).pow(2).sum((-1, -2)) + (centers[:, 1:] - centers[:, :-1]).pow(2)
+                .sum(-1)).mean() / cfg.s_cam**2
+    e_roll = (cam_rot[..., 0, 2] / cfg.s_roll).pow(2).mean()
+    terms = {"2d": e2d, "rot": e_rot, "trans": e_trans, "reg": e_reg, "smooth": e_smooth, "roll": e_roll}
+    weights = {"2d": cfg.w_2d, "rot": cfg.w_rot, "trans": cfg.w_trans, "reg": cfg.w_reg, "smooth": cfg.w_smooth,
+               "roll": cfg.w_roll}
+    total = sum(weights[k] * terms[k] for k in terms)
+    return total, {k: float(v) for k, v in terms.items()}
+
+
+def optimize(cfg: OptimConfig, prob: Problem, cam_rot: np.ndarray, cam_trans: np.ndarray, progress: bool = False
+             ) -> tuple[torch.Tensor, dict[str, float]]:
+    """Run both stages from initial cameras ``[B, T, 3, 3]``, ``[B, T, 3]``; returns the optimized egocentric
+    trajectories ``[B, T, 11]`` and the final energy terms."""
+    from tqdm import tqdm
+
+    traj = {k: v.detach().clone().requires_grad_(True) for k, v in _ego_angle_form(prob.ego).items()}
+    rot6 = torch.tensor(matrix_to_6d(cam_rot), dtype=torch.float32, requires_grad=True)
+    trans = torch.tensor(cam_trans, dtype=torch.float32, requires_grad=True)
+    stages = [([rot6, trans], cfg.lr_cam, cfg.iters_cam), ([rot6, trans, *traj.values()], cfg.lr_all, cfg.iters_all)]
+    terms: dict[str, float] = {}
+    bar = tqdm(total=cfg.iters_cam + cfg.iters_all, desc="global optimization", disable=not progress, leave=False)
+    for params, lr, iters in stages:
+        opt = torch.optim.Adam(params, lr=lr)
+        for _ in range(iters):
+            total, terms = energy(cfg, prob, traj, rot6, trans)
+            opt.zero_grad()
+            total.backward()
+            opt.step()
+            bar.update()
+    bar.close()
+    return _ego_from_angle_form({k: v.detach() for k, v in traj.items()}), terms
