@@ -43,6 +43,7 @@ class ImitateConfig:
     source_fps: float = option(0.0, "capture rate of the clip file (0 = the reader's default)")
     rfc: str = option("implicit", "residual forces: none, implicit or explicit")
     residual_force_scale: float = option(100.0, "newtons per unit of residual action")
+    residual_limit: float = option(1.0, "bound of each residual action (units of residual_force_scale)")
     stable_pd: bool = option(False, "stable PD (Python, per substep) instead of MuJoCo's implicit PD")
     start_frame: int = option(0, "first clip frame used (source rate)")
     end_frame: int = option(0, "one past the last clip frame used (0 = end)")
@@ -73,6 +74,7 @@ class ImitateConfig:
         return ImitationConfig(clip=resolve_clip(self.clip), skeleton=self.skeleton, humanoid=self.humanoid,
                                source_fps=self.source_fps,
                                rfc=self.rfc, residual_force_scale=self.residual_force_scale,
+                               residual_limit=self.residual_limit,
                                stable_pd=self.stable_pd, start_frame=self.start_frame, end_frame=self.end_frame,
                                reward=self.reward)
 
