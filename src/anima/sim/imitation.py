@@ -85,6 +85,7 @@ class ImitationConfig:
     policy_hz: float = option(30.0, "policy rate (the reference is resampled to it)")
     rfc: str = option("implicit", "residual forces: none, implicit or explicit")
     residual_force_scale: float = option(100.0, "newtons (and N m) per unit of residual action")
+    residual_limit: float = option(1.0, "bound of each residual action, in units of residual_force_scale")
     explicit_bodies: tuple[str, ...] = option((), "bodies for explicit residual forces (default: root and feet)")
     contact_point_scale: float = option(0.2, "meters per unit of explicit contact-point action")
     residual_action: bool = option(True, "actions are offsets from the next reference pose (AddAct)")
@@ -151,7 +152,7 @@ class ImitationVecEnv:
         self.k_residual = residual_scale(cfg.reward, cfg.rfc)
         self.explicit_ids = self._explicit_bodies(names)
         self.num_residual = {"none": 0, "implicit": 6, "explicit": 6 * len(self.explicit_ids)}[cfg.rfc]
-        low = np.concatenate([np.full(self.num_hinges, -np.pi), np.full(self.num_residual, -1.0)])
+        low = np.concatenate([np.full(self.num_hinges, -np.pi), np.full(self.num_residual, -cfg.residual_limit)])
         self.action_space = gym.spaces.Box(low.astype(np.float32), -low.astype(np.float32), dtype=np.float32)
         if cfg.stable_pd:
             self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep)
