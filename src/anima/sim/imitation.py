@@ -15,14 +15,25 @@ then the residual-force action of the chosen RFC mode:
   world-frame wrench at the body's center of mass (``xfrc_applied``), so the force moves with the body
   during the substeps.
 
-Observation (heading frame of the simulated root, so it does not depend on where the humanoid faces):
-root height, root tilt, hinge angles, root linear and angular velocity, hinge velocities, the phase (sin,
-cos; ``phase_obs``), and the next reference frame: hinge-angle differences, root height, root tilt, the
-root position offset to the reference, root velocities, and the heading difference (sin, cos), so the
-policy can correct global drift and heading.
+Clips: one clip (``clip``), or a library of clips on the humanoid's skeleton handed to the env
+(``motions``, e.g. from :mod:`anima.track.library`); each world tracks its own (clip, frame) of one
+concatenated :class:`~anima.sim.reference.Reference`. One clip is the library of one.
 
-Episodes start at a random reference frame (reference-state initialization) and end (``terminated``)
-when a body other than the feet touches the floor while its reference bone is higher than
+Observation (``observation``; heading frame of the simulated root, so it does not depend on where the
+humanoid faces):
+
+- ``imitation`` (one clip, as DeepMimic): root height, root tilt, hinge angles, root linear and angular
+  velocity, hinge velocities, the phase (sin, cos; ``phase_obs``), and the next reference frame:
+  hinge-angle differences, root height, root tilt, the root position offset to the reference, root
+  velocities, and the heading difference (sin, cos), so the policy can correct global drift and heading.
+- ``tracking`` (any clip, no phase): the same simulated state plus every body's position relative to the
+  root and linear velocity, then for each of the reference frames ``future_frames`` steps ahead: every
+  body's position offset (reference - simulated), rotation offset (q_sim^-1 q_ref, w >= 0) and velocity
+  offset. A policy that reads only this can track a clip it never saw.
+
+Episodes start at a random reference frame (reference-state initialization; over a library, a sampling
+segment is drawn first, with weights the learner may set per iteration: :meth:`set_learner_state`) and
+end (``terminated``) when a body other than the feet touches the floor while its reference bone is higher than
 ``contact_allowance`` (a fall; contact sensors floor-vs-body), when the mean joint position error exceeds
 ``max_joint_error``, when the root drops ``fall_height`` below the clip's lowest root height, when the
 simulation blows up (``info["sim_unstable"]``), or when a non-cyclic clip reaches its last frame
@@ -33,6 +44,7 @@ with the root offset carried over and are truncated after ``episode_steps``.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -45,10 +57,11 @@ from anima.config import option
 from anima.humanoid import HumanoidConfig, build_humanoid, load_preset, retarget
 from anima.humanoid.builder import FLOOR_NAME
 from anima.motion import load_motion
+from anima.motion.motion import Motion
 from anima.paths import MOCAP_ASSETS
 from anima.sim import frames
 from anima.sim.control import implicit_residual_wrench, stable_pd_torque
-from anima.sim.physics import BatchPhysics, LoopPhysics
+from anima.sim.physics import BatchPhysics, LoopPhysics, body_velocities
 from anima.sim.reference import build_reference
 from anima.sim.rewards import (
     IMITATION_TERMS,
@@ -66,6 +79,7 @@ from anima.sim.rewards import (
 )
 
 RFC_MODES = ("none", "implicit", "explicit")
+OBSERVATIONS = ("imitation", "tracking")
 END_EFFECTOR_PATTERN = re.compile(r"foot|ankle|wrist|hand|head", re.IGNORECASE)
 FOOT_PATTERN = re.compile(r"foot|ankle|toe", re.IGNORECASE)
 DEFAULT_CLIP = str(MOCAP_ASSETS / "02_01.amc")
@@ -101,6 +115,11 @@ class ImitationConfig:
     fall_height: float = option(0.3, "end the episode when the root is this far below the clip's lowest root (m)")
     ground_clearance: float = option(0.0, "lowest joint of the reference above the floor (m)")
     random_start: bool = option(True, "reference-state initialization at a random frame")
+    observation: str = option("imitation", "imitation (one clip, phase) or tracking (any clip: future frames)")
+    future_frames: tuple[int, ...] = option((1, 2, 4, 8, 15), "reference frames ahead seen by the tracking "
+                                            "observation (policy steps)")
+    segment_seconds: float = option(0.0, "start-frame sampling segments of this length (0 = whole clips); the "
+                                         "learner weights them (hard-negative sampling)")
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
@@ -109,6 +128,12 @@ class ImitationConfig:
         problems = []
         if self.rfc not in RFC_MODES:
             problems.append(f"rfc must be one of {RFC_MODES}, not {self.rfc!r}")
+        if self.observation not in OBSERVATIONS:
+            problems.append(f"observation must be one of {OBSERVATIONS}, not {self.observation!r}")
+        if not self.future_frames or min(self.future_frames) < 1:
+            problems.append("future_frames must be a non-empty list of steps >= 1")
+        if self.segment_seconds < 0:
+            problems.append("segment_seconds must be >= 0")
         ratio = self.sim_hz / self.policy_hz if self.policy_hz > 0 else 0.0
         if self.sim_hz <= 0 or self.policy_hz <= 0 or abs(ratio - round(ratio)) > 1e-6:
             problems.append("sim_hz must be a positive integer multiple of policy_hz")
@@ -125,16 +150,25 @@ class ImitationConfig:
 
 
 class ImitationVecEnv:
-    """N imitation envs sharing one model; the batched-env protocol of :class:`anima.rl.rollout.BatchedEnvFn`."""
+    """N imitation envs sharing one model; the batched-env protocol of :class:`anima.rl.rollout.BatchedEnvFn`.
 
-    def __init__(self, cfg: ImitationConfig = ImitationConfig(), num_envs: int = 1):
+    ``motions``: a library of clips already on ``cfg.humanoid``'s skeleton (``cfg.clip`` is then unused).
+    Episode records of a rollout carry ``track/segment`` (the sampling segment the episode started in) and
+    ``track/failed`` (it ended before its clip did).
+    """
+
+    episode_info_keys = ("track/clip", "track/segment", "track/failed")
+
+    def __init__(self, cfg: ImitationConfig = ImitationConfig(), num_envs: int = 1,
+                 motions: Sequence[Motion] | None = None):
         self.cfg = cfg
         self.num_envs = num_envs
         skeleton = load_preset(cfg.humanoid)
-        source = load_motion(cfg.clip, skeleton=cfg.skeleton or None, fps=cfg.source_fps or None)
-        if cfg.start_frame or cfg.end_frame:
-            source = source.slice(cfg.start_frame, cfg.end_frame or None)
-        motion = retarget(source, skeleton)
+        if motions is None:
+            source = load_motion(cfg.clip, skeleton=cfg.skeleton or None, fps=cfg.source_fps or None)
+            if cfg.start_frame or cfg.end_frame:
+                source = source.slice(cfg.start_frame, cfg.end_frame or None)
+            motions = [retarget(source, skeleton)]
         hcfg = HumanoidConfig(timestep=1.0 / cfg.sim_hz, actuators=not cfg.stable_pd, gain_scale=cfg.gain_scale)
         self.humanoid = build_humanoid(skeleton, hcfg)
         names = skeleton.names
@@ -144,8 +178,12 @@ class ImitationVecEnv:
         self.body_ids = self.humanoid.body_ids
         self.parent_index = skeleton.parents
         self.ee_index = np.array([i for i, n in enumerate(names) if END_EFFECTOR_PATTERN.search(n)])
-        self.ref = build_reference(motion, self.model, self.body_ids, self.parent_index, self.ee_index,
+        self.ref = build_reference(motions, self.model, self.body_ids, self.parent_index, self.ee_index,
                                    cfg.policy_hz, cfg.ground_clearance)
+        self.tracking = cfg.observation == "tracking"
+        self.future = np.asarray(cfg.future_frames, dtype=np.int64)
+        self.segment_clip, self.segment_first, self.segment_last = self._segments()
+        self.segment_weights = (self.segment_last - self.segment_first + 1).astype(np.float64)
         self.num_hinges = skeleton.num_dofs
         self.body_pose_weight = np.where(self.is_foot[1:], cfg.reward.foot_pose_weight, 1.0)
         self.weights = term_weights(cfg.reward, cfg.rfc)
@@ -155,13 +193,15 @@ class ImitationVecEnv:
         low = np.concatenate([np.full(self.num_hinges, -np.pi), np.full(self.num_residual, -cfg.residual_limit)])
         self.action_space = gym.spaces.Box(low.astype(np.float32), -low.astype(np.float32), dtype=np.float32)
         if cfg.stable_pd:
-            self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep)
+            self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep, velocities=self.tracking)
         else:
-            self.physics = BatchPhysics(self.model, num_envs)
+            self.physics = BatchPhysics(self.model, num_envs, velocities=self.tracking)
         self._target = np.zeros((num_envs, self.num_hinges))
         self._residual = np.zeros((num_envs, self.num_residual))
         self.t = np.zeros(num_envs, dtype=np.int64)
         self.episode_start = np.zeros(num_envs, dtype=np.int64)
+        self.clip = np.zeros(num_envs, dtype=np.int64)
+        self.segment = np.zeros(num_envs, dtype=np.int64)
         self.rngs = [np.random.default_rng(i) for i in range(num_envs)]
         for i in range(num_envs):
             self.reset_one(i, seed=i)
@@ -187,22 +227,57 @@ class ImitationVecEnv:
         return np.array([self.humanoid.body_id(n) for n in chosen])
 
     # -- episodes ---------------------------------------------------------------------------------------
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Start-frame sampling segments: (clip, first start frame, last start frame) per segment. A clip's
+        starts are frames 0..T-2 (an episode needs one step), cut into ``segment_seconds`` pieces."""
+        ref, seconds = self.ref, self.cfg.segment_seconds
+        last = np.maximum(ref.clip_frames - 2, 0)
+        size = max(round(seconds * self.cfg.policy_hz), 1) if seconds > 0 else None
+        counts = np.ones(ref.num_clips, np.int64) if size is None else last // size + 1
+        clip = np.repeat(np.arange(ref.num_clips), counts)
+        piece = np.arange(len(clip)) - np.repeat(np.cumsum(counts) - counts, counts)
+        first = piece * (size or 0)
+        final = np.where(piece == counts[clip] - 1, last[clip], first + (size or 1) - 1)
+        return clip, first, final
+
+    def set_learner_state(self, state: dict | None) -> None:
+        """Per-iteration state from the learner: ``{"segment_weights": [S]}`` (relative sampling weights of
+        the segments; None keeps the default, proportional to segment length)."""
+        if state and state.get("segment_weights") is not None:
+            weights = np.asarray(state["segment_weights"], dtype=np.float64)
+            if weights.shape != self.segment_weights.shape or not np.all(weights >= 0) or weights.sum() <= 0:
+                raise ValueError(f"segment_weights: expected {self.segment_weights.shape} weights >= 0, "
+                                 f"got {weights.shape}")
+            self.segment_weights = weights
+
     def horizon(self) -> np.ndarray:
         """Last reference frame each env's episode may reach."""
-        if self.ref.cyclic:
-            return self.episode_start + self.cfg.episode_steps
-        return np.full(self.num_envs, self.ref.num_frames - 1)
+        cyclic = self.ref.clip_cyclic[self.clip]
+        return np.where(cyclic, self.episode_start + self.cfg.episode_steps, self.ref.clip_frames[self.clip] - 1)
 
-    def reset_one(self, i: int, seed: int | None = None, start_frame: int | None = None) -> np.ndarray:
+    def _draw_start(self, rng: np.random.Generator) -> tuple[int, int]:
+        """(segment, start frame) of a random start: a segment by weight, then a frame in it uniformly."""
+        p = self.segment_weights / self.segment_weights.sum()
+        segment = int(rng.choice(len(p), p=p)) if len(p) > 1 else 0
+        return segment, int(rng.integers(self.segment_first[segment], self.segment_last[segment] + 1))
+
+    def reset_one(self, i: int, seed: int | None = None, start_frame: int | None = None,
+                  clip: int | None = None) -> np.ndarray:
+        """Start world ``i`` at ``start_frame`` of ``clip`` when given, else at a random start."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
-        last = max(self.ref.num_frames - 2, 0)
-        if start_frame is not None:
-            start = int(np.clip(start_frame, 0, last))
+        if clip is not None or start_frame is not None:
+            c = int(clip or 0)
+            last = max(int(self.ref.clip_frames[c]) - 2, 0)
+            start = int(np.clip(start_frame or 0, 0, last))
+            segment = int(np.flatnonzero((self.segment_clip == c) & (self.segment_first <= start))[-1])
+        elif self.cfg.random_start:
+            segment, start = self._draw_start(self.rngs[i])
         else:
-            start = int(self.rngs[i].integers(0, last + 1)) if self.cfg.random_start else 0
+            segment, start = 0, 0
+        self.clip[i], self.segment[i] = self.segment_clip[segment], segment
         self.episode_start[i] = self.t[i] = start
-        f, shift = self.ref.index(np.array([start]))
+        f, shift = self.ref.index(np.array([start]), self.clip[i])
         qpos = self.ref.qpos[f].copy()
         qpos[:, :3] += shift
         self.set_state(i, qpos[0], self.ref.qvel[f[0]])
@@ -216,7 +291,7 @@ class ImitationVecEnv:
     def step_batch(self, actions: np.ndarray):
         cfg, phys = self.cfg, self.physics
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        f_next, _ = self.ref.index(self.t + 1)
+        f_next, _ = self.ref.index(self.t + 1, self.clip)
         target = actions[:, : self.num_hinges]
         self._target = target + self.ref.qpos[f_next, 7:] if cfg.residual_action else target
         self._residual = actions[:, self.num_hinges:]
@@ -233,14 +308,17 @@ class ImitationVecEnv:
             reward, info = self._reward()
             obs = self._observation()
             fallen = self._fallen() if cfg.contact_termination else np.zeros(self.num_envs, bool)
-        sunk = phys.qpos[:, 2] < self.ref.min_root_height - cfg.fall_height
-        clip_end = (self.t >= self.horizon()) & (not self.ref.cyclic)
+        sunk = phys.qpos[:, 2] < self.ref.clip_min_root[self.clip] - cfg.fall_height
+        clip_end = (self.t >= self.horizon()) & ~self.ref.clip_cyclic[self.clip]
         terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
         truncated = ~terminated & (self.t >= self.horizon())
         if unstable.any():
             obs[unstable], reward[unstable] = 0.0, 0.0
         info["sim_unstable"] = unstable.astype(float)
         info["clip_end"] = (clip_end & ~unstable).astype(float)
+        info["track/clip"] = self.clip.astype(float)
+        info["track/segment"] = self.segment.astype(float)
+        info["track/failed"] = (terminated & ~(clip_end & ~unstable)).astype(float)
         return obs, reward, terminated, truncated, info
 
     def _explicit_wrench(self) -> np.ndarray:
@@ -262,7 +340,7 @@ class ImitationVecEnv:
     def _fallen(self) -> np.ndarray:
         """A non-foot body on the floor where the reference holds that bone clear of it."""
         touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
-        f, _ = self.ref.index(self.t)
+        f, _ = self.ref.index(self.t, self.clip)
         clear = self.ref.bone_low[f][:, self.fall_joints] > self.cfg.contact_allowance
         return np.any(touching & clear, axis=1)
 
@@ -272,10 +350,12 @@ class ImitationVecEnv:
         return self._observation()
 
     def _observation(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        if self.tracking:
+            return self._tracking_observation(rows)
         ref, phys = self.ref, self.physics
         qpos, qvel = phys.qpos[rows], phys.qvel[rows]
         heading = frames.yaw(qpos[:, 3:7])
-        f_next, shift = ref.index(self.t[rows] + 1)
+        f_next, shift = ref.index(self.t[rows] + 1, self.clip[rows])
         rq, rv = ref.qpos[f_next], ref.qvel[f_next]
         dheading = ref.heading[f_next] - heading
         parts = [
@@ -286,13 +366,37 @@ class ImitationVecEnv:
             ref.root_lin_vel[f_next], rv[:, 3:6], np.sin(dheading)[:, None], np.cos(dheading)[:, None],
         ]
         if self.cfg.phase_obs:
-            phase = 2 * np.pi * (f_next / max(ref.num_frames - 1, 1))
+            clip = self.clip[rows]
+            phase = 2 * np.pi * (ref.local_frame(f_next, clip) / np.maximum(ref.clip_frames[clip] - 1, 1))
             parts += [np.sin(phase)[:, None], np.cos(phase)[:, None]]
+        return np.concatenate(parts, axis=1, dtype=np.float32)
+
+    def _tracking_observation(self, rows: np.ndarray | slice) -> np.ndarray:
+        """Simulated state and offsets to the next reference frames ``future_frames``, heading frame."""
+        ref, phys = self.ref, self.physics
+        qpos, qvel = phys.qpos[rows], phys.qvel[rows]
+        n = len(qpos)
+        heading = frames.yaw(qpos[:, 3:7])
+        pos, quat = phys.xpos[rows][:, self.body_ids], phys.xquat[rows][:, self.body_ids]
+        vel = body_velocities(phys, self.body_ids, int(self.body_ids[0]))[rows]
+        f, shift = ref.index(self.t[rows][:, None] + self.future, self.clip[rows][:, None])  # [n, K]
+        to_heading = heading[:, None, None]
+        offset_pos = frames.to_heading(ref.body_pos[f] + shift[:, :, None] - pos[:, None], to_heading)
+        offset_rot = frames.mul(frames.conj(quat[:, None]), ref.body_quat[f])
+        offset_rot *= np.where(offset_rot[..., :1] < 0, -1.0, 1.0)
+        offset_vel = frames.to_heading(ref.body_vel[f] - vel[:, None], to_heading)
+        parts = [
+            qpos[:, 2:3], frames.dehead(qpos[:, 3:7]), qpos[:, 7:],
+            frames.to_heading(qvel[:, :3], heading), qvel[:, 3:6], qvel[:, 6:],
+            frames.to_heading(pos[:, 1:] - pos[:, :1], heading[:, None]).reshape(n, -1),
+            frames.to_heading(vel, heading[:, None]).reshape(n, -1),
+            np.concatenate([offset_pos, offset_rot, offset_vel], axis=-1).reshape(n, -1),
+        ]
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
     def _reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         ref, k, phys = self.ref, self.cfg.reward, self.physics
-        f, shift = ref.index(self.t)
+        f, shift = ref.index(self.t, self.clip)
         qpos, qvel = phys.qpos, phys.qvel
         pos, quat = phys.xpos[:, self.body_ids], phys.xquat[:, self.body_ids]
         rq, rv = ref.qpos[f], ref.qvel[f]
@@ -346,11 +450,11 @@ class ImitationVecEnv:
         return self.physics.xpos[i, self.body_ids].copy()
 
     def reference_positions(self, i: int = 0) -> np.ndarray:
-        f, shift = self.ref.index(self.t[i:i + 1])
+        f, shift = self.ref.index(self.t[i:i + 1], self.clip[i:i + 1])
         return self.ref.body_pos[f[0]] + shift[0]
 
     def reference_qpos(self, i: int = 0) -> np.ndarray:
-        f, shift = self.ref.index(self.t[i:i + 1])
+        f, shift = self.ref.index(self.t[i:i + 1], self.clip[i:i + 1])
         q = self.ref.qpos[f[0]].copy()
         q[:3] += shift[0]
         return q
@@ -362,13 +466,15 @@ class ImitationVecEnv:
 class ImitationEnv(gym.Env):
     """One imitation env with the gymnasium API (a :class:`ImitationVecEnv` of one world).
 
-    ``reset(options={"start_frame": k})`` starts at reference frame k instead of a random one.
+    ``reset(options={"start_frame": k, "clip": c})`` starts at reference frame k (of clip c of a library)
+    instead of a random start.
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, cfg: ImitationConfig = ImitationConfig(), render_mode: str | None = None):
-        self.vec = ImitationVecEnv(cfg, 1)
+    def __init__(self, cfg: ImitationConfig = ImitationConfig(), render_mode: str | None = None,
+                 motions: Sequence[Motion] | None = None):
+        self.vec = ImitationVecEnv(cfg, 1, motions)
         self.cfg = cfg
         self.render_mode = render_mode
         self.action_space = self.vec.action_space
@@ -388,8 +494,8 @@ class ImitationEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        start = (options or {}).get("start_frame")
-        return self.vec.reset_one(0, seed, start), {}
+        options = options or {}
+        return self.vec.reset_one(0, seed, options.get("start_frame"), options.get("clip")), {}
 
     def step(self, action: np.ndarray):
         obs, reward, term, trunc, info = self.vec.step_batch(np.asarray(action)[None])

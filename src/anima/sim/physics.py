@@ -2,8 +2,9 @@
 
 Envs see only this interface: state and input arrays ``[N, ...]`` (``qpos``, ``qvel``, ``ctrl``,
 ``qfrc_applied``, ``xfrc_applied``) that they read and write in place, derived arrays refreshed at the
-new state by :meth:`step` (``xpos``, ``xquat``, ``xipos``, ``sensordata``), :meth:`step` itself, and
-:meth:`set_state` for resets. Nothing else of MuJoCo leaks into observations, rewards or PPO, so a GPU
+new state by :meth:`step` (``xpos``, ``xquat``, ``xipos``, ``sensordata``, ``subtree_com``; with
+``velocities=True`` also ``cvel``, from which :func:`body_velocities` gives body velocities), :meth:`step`
+itself, and :meth:`set_state` for resets. Nothing else of MuJoCo leaks into observations, rewards or PPO, so a GPU
 backend (MuJoCo Warp) can implement the same attributes on device arrays.
 
 :class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
@@ -29,7 +30,7 @@ BAD_STATE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.
                                        mujoco.mjtWarning.mjWARN_BADQACC)]
 MAX_SPEED = 1e3  # rad/s or m/s: no motion of a human body reaches it; a state beyond it is a blow-up
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied")
-DERIVED_FIELDS = ("xpos", "xquat", "xipos", "sensordata")
+DERIVED_FIELDS = ("xpos", "xquat", "xipos", "sensordata", "subtree_com", "cvel")
 
 
 def runaway(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
@@ -38,16 +39,27 @@ def runaway(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         return ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > MAX_SPEED)
 
 
-class BatchPhysics:
-    """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker)."""
+def body_velocities(physics, body_ids: np.ndarray, root_id: int) -> np.ndarray:
+    """World linear velocities [N, B, 3] of the origins of ``body_ids`` (one kinematic tree whose root
+    body is ``root_id``) from ``cvel``, the spatial velocity (angular, linear) about the tree's center of
+    mass: v(p) = v_com + w x (p - com). Needs a backend built with ``velocities=True``."""
+    cvel = physics.cvel[:, body_ids]
+    lever = physics.xpos[:, body_ids] - physics.subtree_com[:, root_id][:, None]
+    return cvel[..., 3:] + np.cross(cvel[..., :3], lever)
 
-    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1):
+
+class BatchPhysics:
+    """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker).
+    ``velocities``: also make the velocity stage (``cvel``) current after every step and reset."""
+
+    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = False):
         self.model = model
         self.num_worlds = num_worlds
+        self.stage = mujoco.mjtStage.mjSTAGE_VEL if velocities else mujoco.mjtStage.mjSTAGE_POS
         self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread)
         for name in STATE_FIELDS + DERIVED_FIELDS:
             setattr(self, name, self.batch.bind(name))
-        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_POS)
+        self.batch.reset(stage=self.stage)
 
     def step(self, nstep: int) -> np.ndarray:
         """Advance every world ``nstep`` substeps with the current inputs; derived arrays then describe
@@ -55,7 +67,7 @@ class BatchPhysics:
         before = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1)
         failed = np.zeros(self.num_worlds, bool)
         try:
-            self.batch.step(nstep=nstep, stage=mujoco.mjtStage.mjSTAGE_POS)
+            self.batch.step(nstep=nstep, stage=self.stage)
         except mjbatch.SimulationError as exc:  # a MuJoCo error in some worlds: the others ran to completion
             failed[exc.ids] = True
         reset = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1) > before
@@ -67,11 +79,11 @@ class BatchPhysics:
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
-        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_POS)
+        self.batch.forward(ids, stage=self.stage)
 
     def refresh(self, ids: np.ndarray) -> None:
         """Recompute derived arrays after a direct write to the state of worlds ``ids``."""
-        self.batch.forward(np.asarray(ids, dtype=np.int64), stage=mujoco.mjtStage.mjSTAGE_POS)
+        self.batch.forward(np.asarray(ids, dtype=np.int64), stage=self.stage)
 
     def data(self, world: int) -> mujoco.MjData:
         """A materialized copy of one world (to render it or hand it to any MuJoCo function)."""
@@ -83,9 +95,10 @@ class LoopPhysics:
     data)`` before every substep (per-substep control in Python; slower, used for stable PD)."""
 
     def __init__(self, model: mujoco.MjModel, num_worlds: int,
-                 before_substep: Callable[[int, mujoco.MjData], None]):
+                 before_substep: Callable[[int, mujoco.MjData], None], velocities: bool = False):
         self.model = model
         self.num_worlds = num_worlds
+        self.velocities = velocities
         self.datas = [mujoco.MjData(model) for _ in range(num_worlds)]
         self.before_substep = before_substep
         for name in STATE_FIELDS + DERIVED_FIELDS:
@@ -111,6 +124,8 @@ class LoopPhysics:
                 mujoco.mj_step(self.model, d)
             mujoco.mj_fwdPosition(self.model, d)  # derived arrays at the new state, as BatchPhysics gives
             mujoco.mj_sensorPos(self.model, d)
+            if self.velocities:
+                mujoco.mj_fwdVelocity(self.model, d)
             blew_up[i] = sum(d.warning[w].number for w in BAD_STATE_WARNINGS) > before
             self._read(i)
         return blew_up | runaway(self.qpos, self.qvel)

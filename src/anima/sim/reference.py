@@ -1,5 +1,10 @@
-"""A reference clip prepared for tracking: everything the imitation reward and observations need, per
+"""Reference clips prepared for tracking: everything the imitation reward and observations need, per
 policy-rate frame, precomputed once with MuJoCo's own kinematics on the simulated humanoid's model.
+
+One :class:`Reference` holds a library of clips: every per-frame array is the concatenation of the clips'
+frames, and clip ``c`` owns rows ``clip_start[c] : clip_start[c] + clip_frames[c]``. Each world tracks
+its own (clip, frame); :meth:`Reference.index` turns them into rows. A single clip is the library of one
+(clip 0 starting at row 0), which computes exactly what the single-clip reference did.
 
 Cyclic clips loop: frame ``t`` past the end maps to ``t mod (T - 1)`` with the root's horizontal
 displacement of each completed cycle carried over (the heading is assumed to return to its start).
@@ -7,6 +12,7 @@ displacement of each completed cycle carried over (the heading is assumed to ret
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -19,39 +25,66 @@ from anima.sim import frames
 
 @dataclass
 class Reference:
-    qpos: np.ndarray  # [T, nq]
-    qvel: np.ndarray  # [T, nv]
-    body_pos: np.ndarray  # [T, J, 3] world positions of the skeleton's joints
-    local_quat: np.ndarray  # [T, J-1, 4] each non-root body relative to its parent
-    ee_local: np.ndarray  # [T, E, 3] end effectors relative to the root, heading frame
-    heading: np.ndarray  # [T] root yaw
-    root_lin_vel: np.ndarray  # [T, 3] root linear velocity in the heading frame
-    root_tilt: np.ndarray  # [T, 4] root orientation without heading
-    bone_low: np.ndarray  # [T, J] height of each bone's lower end (its joint or a child joint), m
+    qpos: np.ndarray  # [F, nq]  (F: frames of all clips)
+    qvel: np.ndarray  # [F, nv]
+    body_pos: np.ndarray  # [F, J, 3] world positions of the skeleton's joints
+    body_quat: np.ndarray  # [F, J, 4] world orientations of the bodies
+    body_vel: np.ndarray  # [F, J, 3] world linear velocities of the joints (central differences), m/s
+    local_quat: np.ndarray  # [F, J-1, 4] each non-root body relative to its parent
+    ee_local: np.ndarray  # [F, E, 3] end effectors relative to the root, heading frame
+    heading: np.ndarray  # [F] root yaw
+    root_lin_vel: np.ndarray  # [F, 3] root linear velocity in the heading frame
+    root_tilt: np.ndarray  # [F, 4] root orientation without heading
+    bone_low: np.ndarray  # [F, J] height of each bone's lower end (its joint or a child joint), m
     fps: float
-    cyclic: bool
-    min_root_height: float
+    clip_start: np.ndarray  # [C] first row of each clip
+    clip_frames: np.ndarray  # [C] frames of each clip
+    clip_cyclic: np.ndarray  # [C] bool
+    clip_min_root: np.ndarray  # [C] lowest root height of each clip, m
+    names: list[str]
+
+    @property
+    def num_clips(self) -> int:
+        return len(self.clip_start)
 
     @property
     def num_frames(self) -> int:
-        return len(self.qpos)
+        """Frames of clip 0 (the clip, for a single-clip reference)."""
+        return int(self.clip_frames[0])
 
-    def index(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Frame indices into the arrays for episode times ``t`` [N], and root offsets [N, 3] to add to
-        world positions (non-zero only for cyclic clips past their first cycle)."""
+    @property
+    def cyclic(self) -> bool:
+        """Whether every clip loops (the flag of the clip, for a single-clip reference)."""
+        return bool(self.clip_cyclic.all())
+
+    @cyclic.setter
+    def cyclic(self, value: bool) -> None:
+        self.clip_cyclic[:] = value
+
+    def index(self, t: np.ndarray, clip: np.ndarray | int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Rows into the arrays for episode times ``t`` of clips ``clip`` (broadcast together), and root
+        offsets [..., 3] to add to world positions (non-zero only for cyclic clips past their first cycle)."""
         t = np.asarray(t)
-        if not self.cyclic:
-            return np.minimum(t, self.num_frames - 1), np.zeros((*t.shape, 3))
-        period = self.num_frames - 1
+        clip = np.broadcast_to(np.asarray(clip), t.shape)
+        start, length = self.clip_start[clip], self.clip_frames[clip]
+        cyclic = self.clip_cyclic[clip]
+        if not cyclic.any():
+            return start + np.minimum(t, length - 1), np.zeros((*t.shape, 3))
+        period = length - 1
         cycles, f = np.divmod(t, period)
-        shift = self.qpos[period, :3] - self.qpos[0, :3]
-        shift[2] = 0.0
-        return f, cycles[..., None] * shift
+        shift = self.qpos[start + period, :3] - self.qpos[start, :3]
+        shift[..., 2] = 0.0
+        rows = np.where(cyclic, start + f, start + np.minimum(t, length - 1))
+        return rows, np.where(cyclic, cycles, 0)[..., None] * shift
+
+    def local_frame(self, rows: np.ndarray, clip: np.ndarray | int = 0) -> np.ndarray:
+        """Frame numbers within their clips of ``rows``."""
+        return rows - self.clip_start[clip]
 
 
-def build_reference(motion: Motion, model: mujoco.MjModel, body_ids: np.ndarray, parent_index: np.ndarray,
-                    ee_index: np.ndarray, fps: float, clearance: float = 0.0) -> Reference:
-    """Resample ``motion`` (already on the humanoid's skeleton) to ``fps`` and run kinematics per frame."""
+def _clip_arrays(motion: Motion, model: mujoco.MjModel, body_ids: np.ndarray, parent_index: np.ndarray,
+                 ee_index: np.ndarray, fps: float, clearance: float) -> dict[str, np.ndarray]:
+    """The per-frame arrays of one clip (already on the humanoid's skeleton), resampled to ``fps``."""
     motion = ground(motion.resample(fps), clearance)
     qpos = motion_to_qpos(motion)
     qvel = qpos_to_qvel(model, qpos, fps)
@@ -59,18 +92,37 @@ def build_reference(motion: Motion, model: mujoco.MjModel, body_ids: np.ndarray,
     t = len(qpos)
     body_pos = np.empty((t, len(body_ids), 3))
     body_quat = np.empty((t, len(body_ids), 4))
-    for i in range(t):
+    for i in range(t):  # once per frame at load time, never in a step
         data.qpos[:] = qpos[i]
         mujoco.mj_kinematics(model, data)
         body_pos[i] = data.xpos[body_ids]
         body_quat[i] = data.xquat[body_ids]
-    local = frames.local_quats(body_quat, parent_index)
     heading = frames.yaw(qpos[:, 3:7])
     bone_low = body_pos[..., 2].copy()
     for child, parent in enumerate(parent_index):
         if parent >= 0:
             bone_low[:, parent] = np.minimum(bone_low[:, parent], body_pos[:, child, 2])
-    ee = frames.to_heading(body_pos[:, ee_index] - body_pos[:, :1], heading[:, None])
-    lin_vel = frames.to_heading(qvel[:, :3], heading)
-    return Reference(qpos, qvel, body_pos, local, ee, heading, lin_vel, frames.dehead(qpos[:, 3:7]), bone_low, fps,
-                     motion.cyclic, float(qpos[:, 2].min()))
+    body_vel = np.gradient(body_pos, axis=0) * fps if t > 1 else np.zeros_like(body_pos)
+    return {
+        "qpos": qpos, "qvel": qvel, "body_pos": body_pos, "body_quat": body_quat, "body_vel": body_vel,
+        "local_quat": frames.local_quats(body_quat, parent_index),
+        "ee_local": frames.to_heading(body_pos[:, ee_index] - body_pos[:, :1], heading[:, None]),
+        "heading": heading, "root_lin_vel": frames.to_heading(qvel[:, :3], heading),
+        "root_tilt": frames.dehead(qpos[:, 3:7]), "bone_low": bone_low,
+    }
+
+
+def build_reference(motions: Motion | Sequence[Motion], model: mujoco.MjModel, body_ids: np.ndarray,
+                    parent_index: np.ndarray, ee_index: np.ndarray, fps: float, clearance: float = 0.0) -> Reference:
+    """Resample each clip (already on the humanoid's skeleton) to ``fps``, run kinematics per frame and
+    concatenate the clips into one :class:`Reference`."""
+    motions = [motions] if isinstance(motions, Motion) else list(motions)
+    if not motions:
+        raise ValueError("build_reference: no clips")
+    clips = [_clip_arrays(m, model, body_ids, parent_index, ee_index, fps, clearance) for m in motions]
+    lengths = np.array([len(c["qpos"]) for c in clips], dtype=np.int64)
+    arrays = {key: np.concatenate([c[key] for c in clips]) for key in clips[0]}
+    return Reference(**arrays, fps=fps, clip_start=np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64),
+                     clip_frames=lengths, clip_cyclic=np.array([m.cyclic for m in motions], dtype=bool),
+                     clip_min_root=np.array([float(c["qpos"][:, 2].min()) for c in clips]),
+                     names=[m.name for m in motions])
