@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "anima.forecast.commands",  # forecast train/eval/sample
     "anima.traj.commands",  # traj train/eval/plot
     "anima.design.commands",  # design train/evaluate/render/export
+    "anima.glamr.commands",  # glamr make-data/train/eval/run
     "anima.datasets.commands",  # data list/fetch
 )
 
