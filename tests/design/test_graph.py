@@ -102,3 +102,29 @@ def test_bad_space_rejected():
         DesignSpace(plane="yz")
     with pytest.raises(ConfigError):
         DesignSpace(radius_min=0.1, radius_max=0.05)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+
+
+@pytest.mark.parametrize("plane", ["xz", "xy", "3d"])
+def test_siblings_added_together_are_spread_apart(plane):
+    """Children added in one step inherit the parent's attributes but never its exact bone: slot 1 goes on
+    along it, slots 2 and 3 tilt +-40 deg, so no two siblings start as coincident capsules."""
+    space = DesignSpace(plane=plane, max_depth=4, max_children=3, max_nodes=20)
+    d = make_design(space, [(0, [0, 0, -0.3] if plane != "xy" else [-0.3, 0, 0])])
+    for _ in range(3):
+        d = d.apply_skeleton(np.full(d.num_nodes, ADD_JOINT))
+    bones = [space.bone_vector(z) for z in d.attrs]
+    pairs = 0
+    for p in range(d.num_nodes):
+        kids = d.children(p)
+        for i, a in enumerate(kids):
+            for b in kids[i + 1:]:
+                assert _angle(bones[a], bones[b]) > 30.0, (p, a, b)
+                pairs += 1
+        for k in kids:
+            if p > 0 and d.slot[k] == 1:
+                assert _angle(bones[k], bones[p]) < 1e-3  # slot 1 continues its parent's bone
+    assert pairs >= 5

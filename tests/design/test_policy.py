@@ -1,4 +1,5 @@
-"""The GNN policy: permutation equivariance over sibling joints, consistent log-probs, masking."""
+"""The GNN policy: permutation equivariance over sibling joints, consistent log-probs, masking, and the
+joint-specialised MLP (every layer per joint, grouped matmuls equal to a per-node loop)."""
 
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ def _swap_siblings(obs: dict, a: int, b: int) -> tuple[dict, np.ndarray]:
 def _grown_obs(name: str = "locomotion-2d") -> dict:
     env = DesignEnv(name)
     obs, _ = env.reset(seed=0)
-    obs, *_ = env.step(np.array([ADD_JOINT, 0, 0]))  # root gets a third leaf
+    obs, *_ = env.step(np.array([ADD_JOINT, 0]))  # root gets a second leaf
+    obs, *_ = env.step(np.array([ADD_JOINT, 0, 0]))  # and a third
     return obs
 
 
@@ -91,4 +93,80 @@ def test_act_and_evaluate_agree_and_mask_invalid_edits():
     np.testing.assert_allclose(logp.detach().numpy(), np.concatenate(stored_lp), rtol=1e-4, atol=1e-4)
     assert torch.isfinite(ent).all() and value.shape == (len(stored_obs),)
     (logp.sum() + value.sum()).backward()
-    assert policy.ctrl_log_std.grad is not None and policy.attr_log_std.grad is not None
+    assert policy.control.log_std.grad is not None and policy.attr_log_std.grad is not None
+
+
+def _loop_jsmlp(head, h: torch.Tensor, code: torch.Tensor) -> torch.Tensor:
+    """The JSMLP node by node: node i through the weights of its own code at every layer."""
+    rows = []
+    for i in range(h.shape[0]):
+        x = h[i]
+        for k, layer in enumerate(head.layers):
+            x = layer.weight[code[i]] @ x + layer.bias[code[i]]
+            if k < len(head.layers) - 1:
+                x = torch.tanh(x)
+        rows.append(x)
+    return torch.stack(rows)
+
+
+def test_grouped_jsmlp_equals_a_per_node_loop():
+    from anima.design.policy import JSMLP
+    from anima.rl.gnn import JointGroups
+
+    torch.manual_seed(0)
+    head = JSMLP(6, 3, (5, 4), num_index=16)
+    for layer in head.layers:  # distinct weights per code (at init all codes share one copy)
+        layer.weight.data += 0.3 * torch.randn_like(layer.weight)
+        layer.bias.data += 0.3 * torch.randn_like(layer.bias)
+    code = torch.tensor([0, 5, 5, 1, 0, 9, 5, 0, 1, 1, 5, 0])
+    h = torch.randn(len(code), 6)
+    for block in (2, 3, 256):  # groups cut into several blocks, or one block each
+        y = head(h, JointGroups(code, block=block))
+        torch.testing.assert_close(y, _loop_jsmlp(head, h, code))
+    # gradients reach only the rows of the codes present
+    head(h, JointGroups(code)).sum().backward()
+    grad_rows = head.layers[0].weight.grad.abs().sum((1, 2)) > 0
+    assert grad_rows.nonzero().flatten().tolist() == [0, 1, 5, 9]
+
+
+def test_every_jsmlp_layer_is_joint_specialised():
+    """Changing one code's weights in any layer (not only the output layer) changes only that joint."""
+    from anima.design.policy import JSMLP
+    from anima.rl.gnn import JointGroups
+
+    torch.manual_seed(1)
+    head = JSMLP(6, 3, (8, 8), num_index=16)
+    code = torch.tensor([0, 1, 2, 5, 6])
+    h = torch.randn(5, 6)
+    groups = JointGroups(code)
+    before = head(h, groups).detach()
+    for layer in head.layers:
+        with torch.no_grad():
+            layer.weight[5] += 0.5
+        after = head(h, groups).detach()
+        changed = (after - before).abs().sum(1) > 1e-6
+        assert changed.tolist() == [False, False, False, True, False]
+        before = after
+
+
+def test_compact_controller_keeps_the_design_joints():
+    from anima.design.policy import ExecutionPolicy, _Batch
+
+    torch.manual_seed(2)
+    spec = get_spec("locomotion-2d")
+    policy = policy_for(spec, gnn=(16, 16), jsmlp=(16,), value_hidden=(8,))
+    for p in policy.control.head.parameters():
+        p.data += 0.1 * torch.randn_like(p)
+    env = DesignEnv("locomotion-2d", fixed_design=_grown_design().to_dict())
+    obs, _ = env.reset(seed=0)
+    compact = policy.control.compact_state(env.design.codes().tolist(), half=False)
+    assert compact["state"]["head.layers.0.weight"].shape[0] == env.design.num_nodes
+    restored = ExecutionPolicy.from_compact(compact)
+    torch.testing.assert_close(restored.mean(_Batch([obs])), policy.control.mean(_Batch([obs])))
+
+
+def _grown_design():
+    env = DesignEnv("locomotion-2d")
+    env.reset(seed=0)
+    env.step(np.array([ADD_JOINT, ADD_JOINT]))
+    return env.design

@@ -44,10 +44,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from anima.design.runs import load_run
     from anima.design.train import evaluate_design
 
-    run = load_run(args.run)
-    metrics = evaluate_design(run.policy, run.cfg, run.design, episodes=args.episodes, seed=args.seed)
+    run = load_run(args.run, args.method)
+    metrics = evaluate_design(run.policy, run.cfg, run.design, episodes=args.episodes, seed=args.seed,
+                              sampled=args.sampled)
     out = {"env": run.cfg.env, "method": run.cfg.method, "reward": metrics["reward"],
-           "num_joints": run.design.num_joints, **metrics, "design": run.design.summary(),
+           "distance_m": metrics["distance_m"], "num_joints": run.design.num_joints,
+           "episodes": metrics["episodes"], **metrics, "design": run.design.summary(),
            "env_steps": run.info.get("env_steps")}
     if args.json:
         print(json.dumps(out))
@@ -61,7 +63,7 @@ def _render(args: argparse.Namespace) -> int:
     from anima.design.runs import load_run
     from anima.design.viz import design_picture, render_design_episode
 
-    run = load_run(args.run)
+    run = load_run(args.run, args.method)
     stats = render_design_episode(run.policy, run.cfg, run.design, args.out, width=args.width, height=args.height)
     if args.png:
         from anima.render import write_png
@@ -74,24 +76,38 @@ def _render(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from anima.atomic import atomic_write_text
-    from anima.design.build import design_xml
+    from anima.design.build import body_spec
     from anima.design.envs import get_spec
-    from anima.design.runs import load_run
+    from anima.design.runs import load_run, ship
 
-    run = load_run(args.run)
-    atomic_write_text(args.out, design_xml(run.design, get_spec(run.cfg.env).world))
+    run = load_run(args.run, args.method)
+    spec = body_spec(run.design, get_spec(run.cfg.env).world, prefix=args.prefix, root_joint=args.root_joint)
+    spec.compile()  # refuse to write a body that does not compile
+    atomic_write_text(args.out, spec.to_xml())
+    written = [str(args.out)]
     if args.json:
         run.design.save_json(args.json)
-    print(f"wrote {args.out} ({run.design.num_joints} joints)" + (f" and {args.json}" if args.json else ""))
+        written.append(str(args.json))
+    if args.controller:
+        ship(args.run, args.controller, args.method)
+        written.append(str(args.controller))
+    print(f"wrote {' and '.join(written)} ({run.design.num_joints} joints, names prefixed {args.prefix!r})")
     return 0
 
 
 def _ship(args: argparse.Namespace) -> int:
     from anima.design.runs import ship
 
-    path = ship(args.run, args.out)
+    path = ship(args.run, args.out, args.method)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0
+
+
+def _method_flag(parser: argparse.ArgumentParser) -> None:
+    from anima.design.config import METHODS
+
+    parser.add_argument("--method", choices=METHODS, default="transform2act",
+                        help="which shipped design when RUN is an env name")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -108,28 +124,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_config_flags(p, DesignConfig)
     p.set_defaults(func=_train)
 
-    p = dsub.add_parser("evaluate", help="mean episode reward of the final design and its body summary")
-    p.add_argument("run", help="run directory, shipped .pt file or env name")
+    p = dsub.add_parser("evaluate", help="episode reward and forward distance of the final design")
+    p.add_argument("run", help="run directory, shipped .pt file or env name (the shipped design of --method)")
+    _method_flag(p)
+    p.add_argument("--sampled", action="store_true", help="sample controls from the policy (default: mean)")
     p.add_argument("--episodes", type=int, default=5)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", action="store_true", help="one JSON object (keys env, reward, num_joints, ...)")
+    p.add_argument("--json", action="store_true",
+                   help="one JSON object (keys env, method, reward, distance_m, num_joints, episodes, ...)")
     p.set_defaults(func=_evaluate)
 
     p = dsub.add_parser("render", help="MP4 of the final design driven by its controller")
     p.add_argument("run")
+    _method_flag(p)
     p.add_argument("-o", "--out", required=True, type=Path)
     p.add_argument("--png", type=Path, default=None, help="also a PNG of the design at rest")
     p.add_argument("--width", type=int, default=480)
     p.add_argument("--height", type=int, default=360)
     p.set_defaults(func=_render)
 
-    p = dsub.add_parser("export", help="the final design as MJCF XML (and optionally its graph JSON)")
+    p = dsub.add_parser("export", help="the final design's body alone as MJCF, attachable into other models")
     p.add_argument("run")
-    p.add_argument("-o", "--out", required=True, type=Path)
+    _method_flag(p)
+    p.add_argument("-o", "--out", required=True, type=Path, help="body MJCF (no floor, lights or slide joints)")
+    p.add_argument("--prefix", default="design_", help="prefix of every name in the body")
+    p.add_argument("--root-joint", choices=("free", "none"), default="free", help="the root body's joint")
+    p.add_argument("--controller", type=Path, default=None,
+                   help="also write the controller (.pt; anima.design.runs.load_run reads it)")
     p.add_argument("--json", type=Path, default=None, help="also write the design graph JSON here")
     p.set_defaults(func=_export)
 
     p = dsub.add_parser("ship", help="write the compact pretrained file of a run (< 2 MB)")
     p.add_argument("run")
+    _method_flag(p)
     p.add_argument("-o", "--out", required=True, type=Path)
     p.set_defaults(func=_ship)

@@ -3,7 +3,7 @@
 Defaults follow the digest (thesis code values, §3.2): gamma 0.995, GAE lambda 0.95, PPO clip 0.2, Adam
 policy lr 5e-5 / value lr 3e-4, minibatch 2048, 10 epochs, batch 50,000 steps, N_s 5, N_z 1, GraphConv
 [64, 64, 64], JSMLP [128, 128], value MLP [512, 256], initial log-stds control 0 / attribute -2.3, max body
-depth 4. Short CPU runs override the batch, epochs and policy lr (see ``experiments/design_all.sh``).
+depth 4, 1000-step episodes. Short CPU runs override the batch, epochs and lrs (``experiments/design_compare.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ METHODS = ("transform2act", "no-gnn", "random-search")
 class DesignConfig:
     """A design-optimisation run."""
 
-    env: str = option("locomotion-2d", "design env: locomotion-2d, locomotion-3d, swimmer or gap-crosser")
+    env: str = option("locomotion-2d", "design env: locomotion-2d, locomotion-3d, swimmer, gap-crosser or "
+                      "a custom module:function returning an EnvSpec")
     method: str = option("transform2act", "transform2act, no-gnn (ablation) or random-search (baseline)")
     seed: int = option(0, "seed for init, sampling, resets and random designs")
     iterations: int = option(100, "PPO iterations in total (random-search: split over the population)")
@@ -30,7 +31,7 @@ class DesignConfig:
     # episode
     skeleton_steps: int = option(5, "N_s: skeleton-transform steps per episode")
     attribute_steps: int = option(1, "N_z: attribute-transform steps per episode")
-    max_exec_steps: int = option(200, "execution steps per episode (25 Hz control: 8 s)")
+    max_exec_steps: int = option(0, "execution steps per episode (0 = the env's own: 1000, i.e. 20 s at 50 Hz)")
     # PPO
     steps_per_iteration: int = option(50_000, "env steps per PPO iteration (all stages)")
     num_workers: int = option(0, "rollout processes (0 = one per core, 1 = in-process)")
@@ -50,22 +51,29 @@ class DesignConfig:
     control_log_std: float = option(0.0, "initial log-std of motor controls (learned)")
     attr_log_std: float = option(-2.3, "initial log-std of attribute changes (learned)")
     # random graph search
-    population: int = option(4, "random-search: random designs, each trained with its own PPO controller")
+    population: int = option(16, "random-search: random designs, each with its own PPO controller (NGE: 16+)")
+    # evaluation during training
+    eval_every: int = option(5, "evaluate the current design every N iterations (and at the end): eval.csv")
+    eval_episodes: int = option(2, "episodes per periodic evaluation, with mean and with sampled controls")
     # compute
     torch_threads: int = option(1, "torch threads for the update (1 on shared cores)")
     checkpoint_every: int = option(5, "checkpoint every N iterations (and at the end)")
 
     def __post_init__(self) -> None:
-        from anima.design.envs import env_names
+        from anima.design.envs import env_names, get_spec
 
+        if ":" in self.env:
+            get_spec(self.env)  # a custom env must import (ConfigError naming it otherwise)
         checks = [
-            (self.env in env_names(), f"env must be one of {env_names()} (got {self.env!r})"),
+            (self.env in env_names() or ":" in self.env,
+             f"env must be one of {env_names()} or a custom module:function (got {self.env!r})"),
             (self.method in METHODS, f"method must be one of {list(METHODS)} (got {self.method!r})"),
             (self.iterations >= 0 and self.minutes >= 0, "iterations and minutes must be >= 0"),
             (self.skeleton_steps >= 0 and self.attribute_steps >= 0, "transform steps must be >= 0"),
-            (self.max_exec_steps > 0, "max_exec_steps must be > 0"),
+            (self.max_exec_steps >= 0, "max_exec_steps must be >= 0"),
             (self.steps_per_iteration > 0, "steps_per_iteration must be > 0"),
             (self.population >= 1, "population must be >= 1"),
+            (self.eval_every >= 1 and self.eval_episodes >= 1, "eval_every and eval_episodes must be >= 1"),
             (len(self.gnn) > 0 and all(w > 0 for w in self.gnn), "gnn widths must be positive"),
             (len(self.jsmlp) > 0 and all(w > 0 for w in self.jsmlp), "jsmlp widths must be positive"),
             (len(self.value_hidden) > 0, "value_hidden must be non-empty"),

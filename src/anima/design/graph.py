@@ -11,12 +11,16 @@ physical units (metres, newton-metres):
 - motor gear in ``[gear_min, gear_max]``.
 
 Because attributes are clipped to ``[-1, 1]`` after every change and edits respect ``max_depth`` /
-``max_children`` / ``max_nodes``, any action sequence yields a design that compiles (tested on 1,000).
+``max_children`` / ``max_nodes``, any action sequence yields a design that compiles (tested on 500).
 
 Skeleton edits, one per node and applied simultaneously (Transform2Act, thesis ch. 3):
 ``NO_CHANGE`` (0), ``ADD_JOINT`` (1: a new child in the parent's lowest free slot, inheriting ``z``),
 ``DEL_JOINT`` (2: only for non-root leaves, and never the last joint). Invalid edits act as ``NO_CHANGE``;
 the policy masks them out (see :meth:`Design.action_mask`).
+
+A new child inherits its parent's attributes with its bone turned by the slot (:func:`child_attributes`):
+slot 1 continues the parent's bone, slots 2 and 3 are tilted by +-``SIBLING_SPREAD`` (40 deg) away from it,
+so siblings added in one step never start as coincident capsules.
 
 Joint-specialised index: every node has a path code from the root, ``code(root) = 0``,
 ``code(child) = code(parent) * (max_children + 1) + slot`` with slots ``1..max_children``; it is stable
@@ -39,6 +43,7 @@ from anima.errors import ConfigError, MalformedFileError
 
 NO_CHANGE, ADD_JOINT, DEL_JOINT = 0, 1, 2
 SKELETON_ACTIONS = 3
+SIBLING_SPREAD = np.radians(40.0)  # tilt between the bones of siblings added from one parent
 
 
 @dataclass(frozen=True)
@@ -241,7 +246,7 @@ class Design:
             used = {sl for (p, sl, _) in nodes.values() if p == i}
             free = [k for k in range(1, self.space.max_children + 1) if k not in used]
             if free:
-                nodes[next_key] = (i, free[0], nodes[i][2].copy())
+                nodes[next_key] = (i, free[0], child_attributes(self.space, nodes[i][2], free[0]))
                 next_key += 1
         return _from_table(self.space, nodes)
 
@@ -303,6 +308,36 @@ class Design:
 
     def copy(self) -> Design:
         return Design(self.space, list(self.parent), list(self.slot), self.attrs.copy())
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """``v`` turned by ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1 - c)
+
+
+def tilt_axis(space: DesignSpace, bone: np.ndarray) -> np.ndarray:
+    """The unit axis that bends ``bone`` within the design's world: the plane normal for planar spaces;
+    in 3D the horizontal axis perpendicular to the bone (x when the bone is vertical)."""
+    if space.plane == "xz":
+        return np.array([0.0, 1.0, 0.0])
+    if space.plane == "xy":
+        return np.array([0.0, 0.0, 1.0])
+    axis = np.cross(bone, [0.0, 0.0, 1.0])
+    n = float(np.linalg.norm(axis))
+    return axis / n if n > 1e-6 * max(float(np.linalg.norm(bone)), 1e-9) else np.array([1.0, 0.0, 0.0])
+
+
+def child_attributes(space: DesignSpace, parent_z: np.ndarray, slot: int) -> np.ndarray:
+    """Attributes of a new child in ``slot``: the parent's, with the bone tilted by the slot (slot 1: not
+    tilted; slot 2: +SIBLING_SPREAD; slot 3: -SIBLING_SPREAD; slot 4: +2 SIBLING_SPREAD)."""
+    z = np.array(parent_z, np.float32, copy=True)
+    if slot <= 1:
+        return z
+    angle = SIBLING_SPREAD * (slot // 2) * (1 if slot % 2 == 0 else -1)
+    bone = space.bone_vector(z)
+    z[: space.bone_dim] = space.normalized_bone(_rotate(bone, tilt_axis(space, bone), angle))
+    return z
 
 
 def _from_table(space: DesignSpace, nodes: dict[int, tuple[int, int, np.ndarray]]) -> Design:

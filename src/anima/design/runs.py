@@ -1,14 +1,15 @@
-"""Finding a trained design and its controller: a run directory, a shipped file, or an env name.
+"""Finding a trained design and its controller: a run directory, a shipped/exported file, or an env name.
 
-``load_run(run) -> LoadedRun(cfg, policy, design, info)``:
+``load_run(run, method) -> LoadedRun(cfg, policy, design, info)``:
 
-- a run directory of ``anima design train`` (Transform2Act / no-GNN: ``checkpoint.pt``; random search: the
-  best member's checkpoint and design);
-- a ``.pt`` file written by :func:`ship` (the shipped pretrained format);
-- an env name (``locomotion-2d``, ...): the shipped ``assets/pretrained/design/<env>.pt``.
+- a run directory of ``anima design train`` (Transform2Act / no-GNN: ``checkpoint.pt``, the full policy;
+  random search: the best member's checkpoint and design);
+- a ``.pt`` file written by :func:`ship` (the shipped pretrained format, also what ``anima design export
+  --controller`` writes): the design and its controller only (:class:`~anima.design.policy.ExecutionPolicy`
+  with the joint-specialised rows of the design's joints, float16), well under 2 MB;
+- an env name (``locomotion-2d``, ...): the shipped ``assets/pretrained/design/<method>/<env>.pt``.
 
-:func:`ship` writes the compact file: design config, policy constructor arguments and weights, the final
-design (JSON of the graph), and the run's summary (< 2 MB).
+``policy.act(obs, generator, deterministic)`` drives the design's execution stage in every case.
 """
 
 from __future__ import annotations
@@ -20,13 +21,13 @@ from typing import Any
 
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
-from anima.design.config import DesignConfig
+from anima.design.config import METHODS, DesignConfig
 from anima.design.envs import env_names
 from anima.design.graph import Design
-from anima.errors import CheckpointError
+from anima.errors import CheckpointError, ConfigError
 from anima.paths import PRETRAINED
 
-SHIPPED_FORMAT = "anima.design.pretrained/1"
+SHIPPED_FORMAT = "anima.design.pretrained/2"
 SHIPPED_DIR = PRETRAINED / "design"
 
 
@@ -38,32 +39,24 @@ class LoadedRun:
     info: dict[str, Any]
 
 
-def _policy_from(kwargs: dict[str, Any], state: dict[str, Any]):
-    from anima.design.policy import Transform2ActPolicy
-
-    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
-    policy = Transform2ActPolicy(**kw)
-    policy.load_state_dict({k: v.float() if hasattr(v, "float") else v for k, v in state.items()})
-    policy.eval()
-    return policy
+def shipped_path(env: str, method: str = "transform2act") -> Path:
+    """Where the shipped design + controller of ``env`` trained by ``method`` lives."""
+    if method not in METHODS:
+        raise ConfigError(f"method must be one of {list(METHODS)} (got {method!r})")
+    return SHIPPED_DIR / method / f"{env}.pt"
 
 
-def load_run(run: str | Path) -> LoadedRun:
-    """See the module docstring."""
+def load_run(run: str | Path, method: str = "transform2act") -> LoadedRun:
+    """See the module docstring (``method`` picks the shipped file when ``run`` is an env name)."""
     from anima.design.train import read_run_config
 
     path = Path(run)
     if not path.exists() and str(run) in env_names():
-        path = SHIPPED_DIR / f"{run}.pt"
+        path = shipped_path(str(run), method)
         if not path.is_file():
-            raise FileNotFoundError(f"no shipped design for {run!r} ({path})")
+            raise FileNotFoundError(f"no shipped {method} design for {run!r} ({path})")
     if path.is_file():
-        payload = load_checkpoint(path)
-        if payload.get("format") != SHIPPED_FORMAT:
-            raise CheckpointError(f"{path}: not a shipped design file ({payload.get('format')!r})")
-        cfg = config_from_dict(DesignConfig, payload["config"])
-        return LoadedRun(cfg, _policy_from(payload["policy_kwargs"], payload["policy"]),
-                         Design.from_dict(payload["design"]), payload.get("info", {}))
+        return _load_shipped(path)
     if not path.is_dir():
         raise FileNotFoundError(f"{run}: not a run directory, a shipped file or an env ({env_names()})")
     cfg = read_run_config(path)
@@ -82,6 +75,21 @@ def load_run(run: str | Path) -> LoadedRun:
     return LoadedRun(cfg, policy, design, info)
 
 
+def _load_shipped(path: Path) -> LoadedRun:
+    from anima.design.policy import ExecutionPolicy
+
+    payload = load_checkpoint(path)
+    if payload.get("format") != SHIPPED_FORMAT:
+        raise CheckpointError(f"{path}: not a shipped design file ({payload.get('format')!r})")
+    try:
+        cfg = config_from_dict(DesignConfig, payload["config"])
+        controller = ExecutionPolicy.from_compact(payload["controller"])
+        design = Design.from_dict(payload["design"], source=path)
+    except (KeyError, TypeError, RuntimeError) as exc:
+        raise CheckpointError(f"{path}: damaged shipped design file ({exc})") from exc
+    return LoadedRun(cfg, controller, design, payload.get("info", {}))
+
+
 def _make_loaded(cfg: DesignConfig, state: dict[str, Any]):
     from anima.design.train import make_policy
 
@@ -91,14 +99,17 @@ def _make_loaded(cfg: DesignConfig, state: dict[str, Any]):
     return policy
 
 
-def ship(run: str | Path, out: str | Path, half: bool = True) -> Path:
-    """Write the compact pretrained file of ``run`` (weights as float16 when ``half``)."""
-    loaded = load_run(run)
-    state = {k: (v.half() if half and v.is_floating_point() and "norm" not in k else v)
-             for k, v in loaded.policy.state_dict().items() if hasattr(v, "is_floating_point")}
-    extra = {k: v for k, v in loaded.policy.state_dict().items() if not hasattr(v, "is_floating_point")}
+def controller_of(policy: Any) -> Any:
+    """The execution sub-policy of a full policy (a shipped controller is its own)."""
+    return getattr(policy, "control", policy)
+
+
+def ship(run: str | Path, out: str | Path, method: str = "transform2act", half: bool = True) -> Path:
+    """Write the compact pretrained file of ``run``: design, config, controller (the design's joints only)."""
+    loaded = load_run(run, method)
+    controller = controller_of(loaded.policy)
     payload = {"format": SHIPPED_FORMAT, "config": config_to_dict(loaded.cfg),
-               "policy_kwargs": loaded.policy.kwargs, "policy": {**state, **extra},
+               "controller": controller.compact_state(loaded.design.codes().tolist(), half=half),
                "design": loaded.design.to_dict(), "info": loaded.info}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,8 @@
   message sum done with ``index_add_``.
 - :class:`GNN`: an input linear layer then GraphConv layers (ReLU after each); ``message_passing=False``
   swaps each GraphConv for a per-node linear layer of the same width (the "no GNN" ablation).
-- :class:`IndexLinear`: a linear layer with separate weights per integer index (joint-specialised heads).
+- :class:`JointGroups` / :class:`IndexLinear`: layers with separate weights per integer index (the
+  joint-specialised MLP), applied as grouped matmuls (``torch.bmm`` over blocks of nodes sharing an index).
 - :func:`segment_sum`: per-graph sums of per-node values (log-probabilities, entropies).
 
 Every op is permutation-equivariant over nodes (relabel the nodes, the outputs relabel the same way), except
@@ -79,18 +80,57 @@ class GNN(nn.Module):
         return h
 
 
+class JointGroups:
+    """Nodes grouped by joint index for grouped matmuls (the joint-specialised MLP).
+
+    Nodes with the same index form a group; each group is cut into blocks of at most ``block`` rows, and a
+    ``[N, F]`` tensor is laid out as ``[K, block, F]`` (:meth:`pad`), so every layer with per-index weights
+    is one ``torch.bmm`` over the K blocks (each block with its index's weights), however the nodes mix.
+    Blocks bound the padding: at most ``block - 1`` empty rows per group.
+    """
+
+    def __init__(self, index: torch.Tensor, block: int = 256):
+        uniq, inverse, counts = torch.unique(index, return_inverse=True, return_counts=True)
+        n = index.shape[0]
+        order = torch.argsort(inverse, stable=True)
+        starts = torch.cumsum(counts, 0) - counts
+        rank = torch.empty(n, dtype=torch.int64)
+        rank[order] = torch.arange(n) - starts[inverse[order]]
+        self.block = int(min(block, int(counts.max()) if n else 1))
+        blocks = (counts + self.block - 1) // self.block
+        first = torch.cumsum(blocks, 0) - blocks
+        self.row = first[inverse] + rank // self.block  # [N] block of each node
+        self.col = rank % self.block  # [N] row within the block
+        self.block_index = uniq.repeat_interleave(blocks)  # [K] joint index of each block
+        self.num_blocks = int(blocks.sum())
+
+    def pad(self, x: torch.Tensor) -> torch.Tensor:
+        """``[N, F] -> [K, block, F]`` (empty rows are zero)."""
+        out = x.new_zeros(self.num_blocks, self.block, x.shape[-1])
+        return out.index_put((self.row, self.col), x)
+
+    def unpad(self, y: torch.Tensor) -> torch.Tensor:
+        """``[K, block, F] -> [N, F]``."""
+        return y[self.row, self.col]
+
+
 class IndexLinear(nn.Module):
     """``y_i = W[idx_i] x_i + b[idx_i]``: one weight matrix per index in ``[0, num_index)``.
 
     Initialised as one shared layer (PyTorch's default uniform init) copied to every index and scaled by
-    ``scale`` (0.1: near-zero initial outputs), biases zero.
+    ``scale`` (0.1 for output layers: near-zero initial outputs); biases copied too, or zero when
+    ``zero_bias``. Applied to blocks laid out by :class:`JointGroups` (one ``bmm``).
     """
 
-    def __init__(self, in_dim: int, out_dim: int, num_index: int, scale: float = 0.1):
+    def __init__(self, in_dim: int, out_dim: int, num_index: int, scale: float = 1.0, zero_bias: bool = False):
         super().__init__()
         base = nn.Linear(in_dim, out_dim)
         self.weight = nn.Parameter(base.weight.detach().clone().unsqueeze(0).repeat(num_index, 1, 1) * scale)
-        self.bias = nn.Parameter(torch.zeros(num_index, out_dim))
+        bias = torch.zeros(out_dim) if zero_bias else base.bias.detach().clone()
+        self.bias = nn.Parameter(bias.unsqueeze(0).repeat(num_index, 1))
 
-    def forward(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-        return torch.einsum("noi,ni->no", self.weight.index_select(0, idx), x) + self.bias.index_select(0, idx)
+    def forward(self, blocks: torch.Tensor, groups: JointGroups) -> torch.Tensor:
+        """``blocks`` ``[K, block, in]`` (see :meth:`JointGroups.pad`) -> ``[K, block, out]``."""
+        weight = self.weight.index_select(0, groups.block_index)  # [K, out, in]
+        bias = self.bias.index_select(0, groups.block_index).unsqueeze(1)  # [K, 1, out]
+        return torch.baddbmm(bias, blocks, weight.transpose(1, 2))
