@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "anima.design.commands",  # design train/evaluate/render/export
     "anima.glamr.commands",  # glamr make-data/train/eval/run
     "anima.datasets.commands",  # data list/fetch
+    "anima.view.commands",  # view
 )
 
 
