@@ -26,7 +26,15 @@ non-finite *action* from the policy is a training failure and raises.
 
 Episode records (``Rollout.episodes``): one dict per finished episode with ``return``, ``length``, the
 episode mean of every numeric ``info`` entry whose key starts with one of ``mean_info_prefixes`` (default
-``reward/``, e.g. ``reward/pose``), and 0/1 flags ``sim_unstable`` and ``nan_guard``.
+``reward/``, e.g. ``reward/pose``), the value at the episode's last step of every key a batched env lists
+in its ``episode_info_keys`` (e.g. which clip, whether it failed), and 0/1 flags ``sim_unstable`` and
+``nan_guard``.
+
+Learner-owned env state: a sampler's ``learner`` (None by default) is an object with ``env_state() ->
+state`` and ``observe(episodes)``. Each ``collect`` sends ``env_state()`` to every worker with the policy
+state, where the batched env receives it (``set_learner_state(state)``) before the iteration's resets, and
+hands the iteration's episode records to ``observe`` afterwards. The learner (e.g. hard-negative sampling
+weights) lives in the trainer's process, so it is checkpointed with the policy and resumes exactly.
 """
 
 from __future__ import annotations
@@ -260,6 +268,7 @@ class EnvRunner:
         self.unstable_key = unstable_key
         self.mean_info_prefixes = tuple(mean_info_prefixes)
         self.bounds = _action_bounds(self.env.action_space) if clip_actions else None
+        self.last_info_keys = tuple(getattr(self.env, "episode_info_keys", ()))
         self.obs: Any = None
         self._new_stats()
 
@@ -268,6 +277,7 @@ class EnvRunner:
         self._ret, self._len = np.zeros(n), np.zeros(n)
         self._flags = {"sim_unstable": np.zeros(n), "nan_guard": np.zeros(n)}
         self._sums: dict[str, np.ndarray] = {}
+        self._last: dict[str, np.ndarray] = {}
 
     def _reset(self, i: int, seed: int | None) -> Any:
         self._ret[i] = self._len[i] = 0.0
@@ -286,9 +296,12 @@ class EnvRunner:
             return list(obs) if structured else tree_stack(obs)
         return np.array(obs, dtype=np.float32)
 
-    def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
-        """Run ``horizon`` steps in every env with ``policy`` and return them as a :class:`Rollout`."""
+    def collect(self, policy: Policy, iteration: int, horizon: int, env_state: Any = None) -> Rollout:
+        """Run ``horizon`` steps in every env with ``policy`` and return them as a :class:`Rollout`;
+        ``env_state`` (the learner's, see the module docstring) goes to the env first."""
         structured = bool(getattr(policy, "structured", False))
+        if env_state is not None:
+            self.env.set_learner_state(env_state)
         if self.obs is None or self.reset_every_iteration:
             self._reset_all(iteration)
         gen = torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
@@ -328,6 +341,8 @@ class EnvRunner:
             for key, v in info.items():
                 if key.startswith(self.mean_info_prefixes):
                     self._sums.setdefault(key, np.zeros(n))[:] += np.nan_to_num(np.asarray(v, float))
+            for key in self.last_info_keys:
+                self._last[key] = np.asarray(info[key], float)
             for i in np.flatnonzero(te | tr):
                 if tr[i] and not te[i]:
                     final_obs.append(nxt[i].copy() if isinstance(nxt, np.ndarray) else nxt[i])
@@ -358,6 +373,8 @@ class EnvRunner:
         out = {"return": float(self._ret[i]), "length": float(self._len[i])}
         for key, v in self._sums.items():
             out[key] = float(v[i] / length)
+        for key, v in self._last.items():
+            out[key] = float(v[i])
         out.update({key: float(v[i]) for key, v in self._flags.items()})
         return out
 
@@ -376,12 +393,24 @@ class SerialSampler:
     def __init__(self, env_fn: EnvFn, num_envs: int = 1, seed: int = 0, **runner_kwargs: Any):
         self.runner = EnvRunner(env_fn, num_envs, seed, 0, **runner_kwargs)
         self.num_envs = num_envs
+        self.learner: Any = None
 
     def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
-        return self.runner.collect(policy, iteration, horizon)
+        ro = self.runner.collect(policy, iteration, horizon, _learner_state(self.learner))
+        return _observed(self.learner, ro)
 
     def close(self) -> None:
         self.runner.close()
+
+
+def _learner_state(learner: Any) -> Any:
+    return learner.env_state() if learner is not None else None
+
+
+def _observed(learner: Any, ro: Rollout) -> Rollout:
+    if learner is not None:
+        learner.observe(ro.episodes)
+    return ro
 
 
 def state_to_numpy(state: dict[str, Any]) -> dict[str, Any]:
@@ -419,9 +448,9 @@ def _worker_main(
             runner.close()
             break
         try:
-            state, iteration, horizon = payload
+            state, iteration, horizon, env_state = payload
             policy.load_state_dict(state_from_numpy(state))
-            conn.send(("ok", runner.collect(policy, iteration, horizon)))
+            conn.send(("ok", runner.collect(policy, iteration, horizon, env_state)))
         except Exception:
             conn.send(("error", traceback.format_exc()))
 
@@ -456,6 +485,7 @@ class ParallelSampler:
     ):
         self.num_envs = num_workers * envs_per_worker
         self.structured = bool(getattr(policy, "structured", False))
+        self.learner: Any = None
         ctx = mp.get_context(start_method)
         blob = pickle.dumps(policy)
         self.conns, self.procs = [], []
@@ -486,10 +516,11 @@ class ParallelSampler:
 
     def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
         state = state_to_numpy(policy.state_dict())
+        env_state = _learner_state(self.learner)
         for conn in self.conns:
-            conn.send(("collect", (state, iteration, horizon)))
+            conn.send(("collect", (state, iteration, horizon, env_state)))
         parts = [self._recv(conn, w) for w, conn in enumerate(self.conns)]
-        return concat_rollouts(parts, self.structured)
+        return _observed(self.learner, concat_rollouts(parts, self.structured))
 
     def close(self) -> None:
         for conn in self.conns:
