@@ -9,6 +9,11 @@ Per env (one process, one thread):
 - ``exec steps/s``: execution-stage env steps (8 physics substeps + observation) with random controls;
 - ``episode steps/s``: whole Transform2Act episodes (random edits, rebuild, execution) with random actions;
 - ``policy steps/s``: the same episodes with the GNN policy choosing actions for 16 envs at once.
+
+``--jsmlp``: forward + backward node rows/s of one joint-specialised MLP (64 -> 128 -> 128 -> 2, every layer
+per joint code) over the nodes of 512 random locomotion-2d designs, three ways side by side: grouped
+``bmm`` (``anima.rl.gnn.JointGroups``, what the policy uses), per-node weight gathering (``einsum`` over
+``W[code_i]``), and one shared MLP of the same sizes (the cost of no specialisation), with ratios.
 """
 
 from __future__ import annotations
@@ -98,13 +103,52 @@ def policy_steps_per_s(name: str, seconds: float, num_envs: int = 16) -> float:
     return _rate(one, seconds)
 
 
+def _jsmlp_rates(seconds: float) -> dict[str, float]:
+    from anima.design.policy import JSMLP
+    from anima.rl.gnn import JointGroups
+
+    spec, rng = get_spec("locomotion-2d"), np.random.default_rng(0)
+    codes = np.concatenate([random_design(spec.space, rng, 5, start=spec.initial(spec.space)).codes()
+                            for _ in range(512)])
+    code = torch.from_numpy(codes)
+    h = torch.randn(len(code), 64)
+    head = JSMLP(64, 2, (128, 128), spec.space.num_codes)
+    shared = torch.nn.Sequential(torch.nn.Linear(64, 128), torch.nn.Tanh(), torch.nn.Linear(128, 128),
+                                 torch.nn.Tanh(), torch.nn.Linear(128, 2))
+
+    def gathered(x: torch.Tensor) -> torch.Tensor:
+        for k, layer in enumerate(head.layers):
+            x = torch.einsum("noi,ni->no", layer.weight.index_select(0, code), x) + layer.bias.index_select(0, code)
+            x = torch.tanh(x) if k < len(head.layers) - 1 else x
+        return x
+
+    forwards = {"grouped bmm": lambda: head(h, JointGroups(code)), "per-node gather": lambda: gathered(h),
+                "shared MLP": lambda: shared(h)}
+
+    def rate(forward) -> float:
+        def one() -> int:
+            forward().sum().backward()
+            return len(code)
+
+        return _rate(one, seconds)
+
+    return {name: rate(fn) for name, fn in forwards.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="seconds per measurement")
+    parser.add_argument("--jsmlp", action="store_true", help="only the joint-specialised MLP comparison")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, 1 thread; "
           f"load average {os.getloadavg()[0]:.1f}")
+    if args.jsmlp:
+        rates = _jsmlp_rates(args.seconds)
+        base = rates["grouped bmm"]
+        for name, r in rates.items():
+            print(f"{name:<16} {r:>10.0f} node rows/s (fwd+bwd)  {r / base:>5.2f}x grouped bmm")
+        return
     header = (f"{'env':<14} {'designs/s':>10} {'designs/s @20':>14} {'vs anchor 220':>14} {'exec steps/s':>13} "
               f"{'episode steps/s':>16} {'policy steps/s':>15}")
     print(header)

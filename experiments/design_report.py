@@ -1,10 +1,16 @@
-"""Evaluate the design runs, plot learning curves and designs, ship the Transform2Act runs.
+"""Evaluate the comparison runs, plot their learning curves and designs, optionally ship seed-0 models.
 
-    python3 experiments/design_report.py [--runs runs/design] [--ship]
+    python3 experiments/design_report.py [--runs runs/design] [--tag NAME] [--episodes 5] [--ship]
 
-Writes docs/figures/design_<env>.png (episode return vs env steps), docs/figures/design_designs.png (the
-final designs), experiments/design_results.json (one record per run: deterministic evaluation over 5
-episodes, design summary, env steps, minutes), and with --ship assets/pretrained/design/<env>.pt.
+Reads ``RUNS/<method>-<env>-s<seed>`` (written by ``experiments/design_compare.py``). Writes
+``docs/figures/design_<tag>_<env>.png`` (forward distance with mean controls, and reward, from each run's
+periodic evaluation, mean +- std over seeds; random search = best member so far), ``docs/figures/
+design_<tag>_designs.png`` (the seed-0 final designs), ``experiments/design_<tag>_results.json`` (one record
+per finished run: final design evaluated over ``--episodes`` episodes with mean controls and again with
+sampled controls, as ``anima design evaluate RUN [--sampled] --json``) and prints the markdown table of
+docs/results/design.md (mean +- std over seeds, and Transform2Act / random search forward distance).
+``--ship`` copies every method's seed-0 run to ``assets/pretrained/design/<method>/<env>.pt`` (seed 0 by
+rule, never the best seed).
 """
 
 from __future__ import annotations
@@ -14,56 +20,96 @@ import json
 from pathlib import Path
 
 import numpy as np
+from anima.sim.render import write_png
 
 import anima  # noqa: F401  (chooses the headless GL backend before mujoco)
-from anima.design.envs import env_names
-from anima.design.runs import SHIPPED_DIR, load_run, ship
+from anima.design.runs import load_run, ship, shipped_path
 from anima.design.train import evaluate_design
-from anima.design.viz import design_picture, learning_curve, plot_curves
-from anima.render import write_png
+from anima.design.viz import design_picture, plot_curves
 
-LABELS = {"t2a": "Transform2Act", "rgs": "random graph search", "nognn": "Transform2Act w/o GNN"}
+ENVS = ("locomotion-2d", "gap-crosser", "locomotion-3d", "swimmer")
+METHODS = {"transform2act": "Transform2Act", "random-search": "random graph search", "no-gnn": "T2A w/o GNN"}
+
+
+def _runs(root: Path, method: str, env: str) -> list[Path]:
+    return sorted(p for p in root.glob(f"{method}-{env}-s*") if (p / "eval.csv").is_file())
+
+
+def _evaluate(run: Path, episodes: int) -> dict:
+    loaded = load_run(run)
+    mean = evaluate_design(loaded.policy, loaded.cfg, loaded.design, episodes)
+    sampled = evaluate_design(loaded.policy, loaded.cfg, loaded.design, episodes, sampled=True)
+    return {"run": str(run), "env": loaded.cfg.env, "method": loaded.cfg.method, "seed": loaded.cfg.seed,
+            "reward": mean["reward"], "distance_m": mean["distance_m"], "episode_length": mean["episode_length"],
+            "reward_sampled": sampled["reward"], "distance_sampled_m": sampled["distance_m"],
+            "episode_length_sampled": sampled["episode_length"], "num_joints": loaded.design.num_joints,
+            "env_steps": loaded.info.get("env_steps"), "train_minutes": loaded.info.get("train_minutes"),
+            "design": loaded.design.summary()}
+
+
+def _pm(values: list[float], digits: int = 2) -> str:
+    return f"{np.mean(values):.{digits}f} ± {np.std(values):.{digits}f}" if values else "-"
+
+
+def _table(records: list[dict]) -> str:
+    lines = ["| env | method | seeds | env steps | distance (m), mean ctrl | distance (m), sampled | "
+             "reward, mean ctrl | reward, sampled | joints | T2A / RGS distance |", "|" + "---|" * 10]
+    for env in ENVS:
+        by = {m: [r for r in records if r["env"] == env and r["method"] == m] for m in METHODS}
+        rgs = np.mean([r["distance_m"] for r in by["random-search"]]) if by["random-search"] else None
+        for method, label in METHODS.items():
+            rs = by[method]
+            if not rs:
+                continue
+            ratio = "-"
+            if method == "transform2act" and rgs is not None:
+                t2a = np.mean([r["distance_m"] for r in rs])
+                ratio = f"{t2a / rgs:.2f}x" if rgs > 0 else f"{t2a:.2f} m vs {rgs:.2f} m"
+            lines.append(
+                f"| {env} | {label} | {len(rs)} | {int(np.mean([r['env_steps'] for r in rs])):,} | "
+                f"{_pm([r['distance_m'] for r in rs])} | {_pm([r['distance_sampled_m'] for r in rs])} | "
+                f"{_pm([r['reward'] for r in rs], 1)} | {_pm([r['reward_sampled'] for r in rs], 1)} | "
+                f"{np.mean([r['num_joints'] for r in rs]):.1f} | {ratio} |")
+    return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=Path, default=Path("runs/design"))
+    parser.add_argument("--tag", default="compare", help="names the figures and the results file")
     parser.add_argument("--figures", type=Path, default=Path("docs/figures"))
-    parser.add_argument("--ship", action="store_true")
     parser.add_argument("--episodes", type=int, default=5)
+    parser.add_argument("--ship", action="store_true")
     args = parser.parse_args()
     args.figures.mkdir(parents=True, exist_ok=True)
     records, pictures = [], []
-    for env in env_names():
-        runs = {}
-        for key, label in LABELS.items():
-            run = args.runs / f"{key}-{env}"
-            if (run / "summary.json").is_file():
-                runs[label] = run
-        if not runs:
+    for env in ENVS:
+        groups = {label: _runs(args.runs, m, env) for m, label in METHODS.items()}
+        groups = {k: v for k, v in groups.items() if v}
+        if not groups:
             continue
-        plot_curves(runs, args.figures / f"design_{env}.png", title=env)
-        for label, run in runs.items():
-            loaded = load_run(run)
-            metrics = evaluate_design(loaded.policy, loaded.cfg, loaded.design, episodes=args.episodes)
-            x, y = learning_curve(run)
-            rec = {"env": env, "method": label, "run": str(run), **metrics,
-                   "num_joints": loaded.design.num_joints, "design": loaded.design.summary(),
-                   "env_steps": int(x[-1]) if len(x) else 0,
-                   "train_return_last3": float(np.mean(y[-3:])) if len(y) else None,
-                   "train_minutes": loaded.info.get("train_minutes")}
-            records.append(rec)
-            print(json.dumps(rec), flush=True)
-            frame = design_picture(env, loaded.design, 320, 240)
-            pictures.append(frame)
-            if args.ship and label == "Transform2Act":
-                path = ship(run, SHIPPED_DIR / f"{env}.pt")
-                print(f"shipped {path} ({path.stat().st_size / 1e6:.2f} MB)")
+        plot_curves(groups, args.figures / f"design_{args.tag}_{env}.png", title=f"{env}: forward distance")
+        plot_curves(groups, args.figures / f"design_{args.tag}_{env}_reward.png", title=f"{env}: reward",
+                    metric="reward_mean", ylabel="episode reward, mean control")
+        for method in METHODS:
+            for run in _runs(args.runs, method, env):
+                if not (run / "summary.json").is_file():
+                    continue  # unfinished: curve only
+                rec = _evaluate(run, args.episodes)
+                records.append(rec)
+                print(json.dumps({k: v for k, v in rec.items() if k != "design"}), flush=True)
+                if rec["seed"] == 0:
+                    pictures.append(design_picture(env, load_run(run).design, 320, 240))
+                    if args.ship:
+                        path = ship(run, shipped_path(env, method), method)
+                        print(f"shipped {path} ({path.stat().st_size / 1e6:.2f} MB)")
     if pictures:
-        rows = [np.concatenate(pictures[i:i + 3] + [np.zeros_like(pictures[0])] * (3 - len(pictures[i:i + 3])), 1)
+        blank = np.zeros_like(pictures[0])
+        rows = [np.concatenate(pictures[i:i + 3] + [blank] * (3 - len(pictures[i:i + 3])), 1)
                 for i in range(0, len(pictures), 3)]
-        write_png(args.figures / "design_designs.png", np.concatenate(rows, 0))
-    Path("experiments/design_results.json").write_text(json.dumps(records, indent=1) + "\n")
+        write_png(args.figures / f"design_{args.tag}_designs.png", np.concatenate(rows, 0))
+    Path(f"experiments/design_{args.tag}_results.json").write_text(json.dumps(records, indent=1) + "\n")
+    print(_table(records))
 
 
 if __name__ == "__main__":

@@ -2,14 +2,14 @@
 
 - :func:`render_design_episode`: an MP4 of the deterministic controller driving a design;
 - :func:`design_picture`: one RGB frame of a design at rest (for docs);
-- :func:`learning_curve` / :func:`plot_curves`: episode return against env steps from ``progress.csv``;
-  random search is drawn as the best member so far at each cumulative env step (members run one after
-  another), as the thesis plots its baselines' best agent.
+- :func:`learning_curve` / :func:`mean_curve` / :func:`plot_curves`: the periodic evaluation (``eval.csv``:
+  forward distance or reward, mean or sampled controls) against env steps, mean +- std over seeds; random
+  search is drawn as the best member so far at each cumulative env step (members run one after another),
+  as the thesis plots its baselines' best agent.
 """
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
@@ -64,37 +64,49 @@ def design_picture(env_name: str, design: Any, width: int = 320, height: int = 2
     return frame
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open() as f:
-        return [r for r in csv.DictReader(f) if r.get("charts/episode_return") not in (None, "")]
+def learning_curve(run_dir: str | Path, metric: str = "distance_mean") -> tuple[np.ndarray, np.ndarray]:
+    """``(env_steps[K], value[K])`` of one run from its ``eval.csv`` (``metric``: distance_mean, reward_mean,
+    distance_sampled or reward_sampled). Random search (``member<k>/`` runs, one after another): the best
+    member so far at each cumulative env step, as the thesis plots its baselines' best agent."""
+    from anima.design.train import read_eval
 
-
-def learning_curve(run_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """``(env_steps[K], episode_return[K])`` of a run (random search: best member so far)."""
     run_dir = Path(run_dir)
-    members = sorted(run_dir.glob("member*/progress.csv"), key=lambda p: int(p.parent.name[6:]))
+    members = sorted(run_dir.glob("member*/eval.csv"), key=lambda p: int(p.parent.name[6:]))
     if not members:
-        rows = _rows(run_dir / "progress.csv")
-        return (np.array([float(r["env_steps"]) for r in rows]),
-                np.array([float(r["charts/episode_return"]) for r in rows]))
+        rows = read_eval(run_dir)
+        return np.array([r["env_steps"] for r in rows]), np.array([r[metric] for r in rows])
     xs, ys, offset, best = [], [], 0.0, -np.inf
     for path in members:
-        rows = _rows(path)
-        ret = np.array([float(r["charts/episode_return"]) for r in rows])
-        smooth = np.array([ret[max(0, i - 2): i + 1].mean() for i in range(len(ret))])
-        for r, s in zip(rows, smooth, strict=True):
-            xs.append(offset + float(r["env_steps"]))
-            ys.append(max(best, s))
-        if len(smooth):
-            best = max(best, float(smooth[-3:].mean()))
-        offset = xs[-1] if xs else offset
+        rows = read_eval(path.parent)
+        for r in rows:
+            xs.append(offset + r["env_steps"])
+            ys.append(max(best, r[metric]))
+        if rows:
+            best = max(best, rows[-1][metric])
+            offset += rows[-1]["env_steps"]
     return np.array(xs), np.array(ys)
 
 
-def plot_curves(runs: dict[str, str | Path], out: str | Path, title: str = "") -> None:
-    """One PNG with the learning curve of each labelled run."""
+def mean_curve(runs: list[str | Path], metric: str = "distance_mean", points: int = 50
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(env_steps[P], mean[P], std[P])`` over seeds: each run's curve held constant between evaluations
+    (a step function) on a common grid up to the shortest run's last evaluation."""
+    curves = [c for c in (learning_curve(r, metric) for r in runs) if len(c[0])]
+    if not curves:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    end = min(float(x[-1]) for x, _ in curves)
+    grid = np.linspace(min(float(x[0]) for x, _ in curves), end, points)
+    values = []
+    for x, y in curves:
+        idx = np.clip(np.searchsorted(x, grid, side="right") - 1, 0, len(x) - 1)
+        values.append(y[idx])
+    values = np.stack(values)
+    return grid, values.mean(0), values.std(0)
+
+
+def plot_curves(runs: dict[str, list[str | Path]], out: str | Path, title: str = "",
+                metric: str = "distance_mean", ylabel: str = "forward distance (m), mean control") -> None:
+    """One PNG: per label, the mean +- std over its runs (seeds) of ``metric`` against env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -103,15 +115,16 @@ def plot_curves(runs: dict[str, str | Path], out: str | Path, title: str = "") -
     from anima.atomic import atomic_path
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, run in runs.items():
-        x, y = learning_curve(run)
+    for label, group in runs.items():
+        x, mean, std = mean_curve(group, metric)
         if len(x):
-            ax.plot(x / 1e3, y, label=label)
+            line = ax.plot(x / 1e3, mean, label=f"{label} ({len(group)} seed{'s' if len(group) > 1 else ''})")
+            ax.fill_between(x / 1e3, mean - std, mean + std, color=line[0].get_color(), alpha=0.2)
     ax.set_xlabel("env steps (thousands)")
-    ax.set_ylabel("episode return")
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
