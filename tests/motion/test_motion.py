@@ -33,13 +33,24 @@ def test_resample_rejects_bad_rate(walk):
         walk.resample(0)
 
 
+def _angles_by_name(motion, skeleton):
+    """The clip's hinge angles on ``skeleton`` by DoF name, zero where the clip has none."""
+    from dataclasses import replace
+
+    src = {n: i for i, n in enumerate(motion.skeleton.dof_names)}
+    angles = np.zeros((motion.num_frames, skeleton.num_dofs))
+    for k, name in enumerate(skeleton.dof_names):
+        if name in src:
+            angles[:, k] = motion.angles[:, src[name]]
+    return replace(motion, skeleton=skeleton, angles=angles)
+
+
 def test_subset_keeps_positions_of_kept_joints_when_dropped_dofs_are_zero(walk):
     from anima.humanoid.presets import CMU08_BODIES, CMU08_LOCKED
-    from anima.humanoid.retarget import retarget
 
     small = walk.skeleton.subset(CMU08_BODIES, locked=CMU08_LOCKED)
     assert small.num_joints == 20 and small.num_dofs == 32
-    on_small = retarget(walk, small, scale_root=False)
-    back = retarget(on_small, walk.skeleton, scale_root=False)  # dropped DoFs now zero
+    on_small = _angles_by_name(walk, small)
+    back = _angles_by_name(on_small, walk.skeleton)  # dropped DoFs now zero
     kept = [walk.skeleton.index(n) for n in small.names]
     assert np.abs(back.global_positions()[:, kept] - on_small.global_positions()).max() < 1e-9

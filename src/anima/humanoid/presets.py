@@ -8,14 +8,18 @@
   PD-gain table (+ wrists), which is how 38 DoFs in 20 bodies come out.
 - ``cmu08-full``: every bone of subject 08 with its own DoFs (31 bodies, 62 DoFs).
 - ``deepmimic``: DeepMimic's humanoid3d character (15 bodies; spherical joints as 3 hinges).
+
+:func:`humanoid_skeleton` picks the humanoid for a clip: a preset by name, or ``auto``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+from anima.humanoid.joint_map import match_rig
 from anima.motion.asf_amc import read_asf
 from anima.motion.deepmimic import read_character
+from anima.motion.motion import Motion
 from anima.motion.skeleton import Skeleton
 from anima.paths import ASSETS, MOCAP_ASSETS
 
@@ -47,3 +51,19 @@ def load_preset(name: str) -> Skeleton:
         return PRESETS[name]()
     except KeyError:
         raise KeyError(f"unknown humanoid preset {name!r}; presets: {sorted(PRESETS)}") from None
+
+
+AUTO = "auto"
+
+
+def humanoid_skeleton(name: str, motion: Motion) -> Skeleton:
+    """The skeleton of the humanoid that plays ``motion``: preset ``name``, or for ``auto`` the thesis
+    humanoid ``cmu08`` when the clip is CMU ASF/AMC (any subject: the rig is the same) and otherwise a
+    humanoid built from the clip's own skeleton, so no clip is silently played on a body it does not fit."""
+    if name != AUTO:
+        return load_preset(name)
+    rig = match_rig(motion.skeleton)
+    if motion.source is not None and motion.source.format == "asf/amc" and rig and rig.method == "rig:cmu-asf":
+        return cmu08()
+    return motion.skeleton if motion.skeleton.depth_first_order() == list(range(motion.skeleton.num_joints)) \
+        else motion.depth_first().skeleton
