@@ -18,7 +18,7 @@ import numpy as np
 
 from anima.glamr.benchmark import Sequence
 from anima.glamr.config import OptimConfig
-from anima.glamr.pipeline import Models, run_method
+from anima.glamr.pipeline import Models, run_methods
 from anima.metrics.glamr import (
     accel_error_mm,
     best_of_samples_mm,
@@ -59,11 +59,10 @@ def evaluate(seqs: list[Sequence], method: str, models: Models | None, samples: 
     """Run ``method`` on every sequence and average the window metrics (module docstring)."""
     rows: list[dict[str, float]] = []
     per_seq = {}
-    spent = 0.0
-    for seq in seqs:
-        start_time = time.perf_counter()
-        res = run_method(seq, method, models, samples=samples, seed=seed, optim=optim, progress=progress)
-        spent += time.perf_counter() - start_time
+    start_time = time.perf_counter()
+    results = run_methods(seqs, method, models, samples=samples, seed=seed, optim=optim, progress=progress)
+    spent = time.perf_counter() - start_time
+    for seq, res in zip(seqs, results, strict=True):
         joints = np.stack([seq.eval_joints(p, q, a) for p, q, a in zip(res.root_pos, res.root_quat, res.angles,
                                                                          strict=True)])
         wins = window_starts(seq.num_frames, round(WINDOW_SECONDS * seq.fps), round(MIN_WINDOW_SECONDS * seq.fps))

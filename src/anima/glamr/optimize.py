@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from anima.glamr.config import OptimConfig
-from anima.glamr.geometry import ego_to_global, matrix_to_6d, project_torch, rot6d_to_matrix
+from anima.glamr.geometry import ego_to_global, matrix_to_6d, rot6d_to_matrix
 from anima.motion.rotations import matrix_to_quat, quat_continuous, quat_to_matrix, slerp
 
 KEYPOINT_MIN_CONF = 0.3
@@ -60,26 +60,49 @@ def initial_cameras(root_pos: np.ndarray, root_rot: np.ndarray, est_pos: np.ndar
 
 def _ego_angle_form(ego: torch.Tensor) -> dict[str, torch.Tensor]:
     return {"dxy": ego[..., :2], "z": ego[..., 2:3], "tilt": ego[..., 3:9],
-            "dphi": torch.atan2(ego[..., 10], ego[..., 9])}
+            "dphi": torch.atan2(ego[..., 10:11], ego[..., 9:10])}
 
 
 def _ego_from_angle_form(p: dict[str, torch.Tensor]) -> torch.Tensor:
-    return torch.cat([p["dxy"], p["z"], p["tilt"], torch.cos(p["dphi"])[..., None], torch.sin(p["dphi"])[..., None]],
-                     dim=-1)
+    return torch.cat([p["dxy"], p["z"], p["tilt"], torch.cos(p["dphi"]), torch.sin(p["dphi"])], dim=-1)
 
 
 @dataclasses.dataclass
 class Problem:
-    """Inputs of one optimization, batched over ``B`` samples of one sequence (torch, float32)."""
+    """Inputs of one batched optimization: ``B`` rows (samples of one or more sequences), ``T`` frames
+    (shorter sequences padded at the end, ``valid`` False there), ``J`` joints; torch float32."""
 
     local_joints: torch.Tensor  # [B, T, J, 3] root-frame joints of the infilled bodies
     ego: torch.Tensor  # [B, T, 11] predicted egocentric trajectories
-    kp2d: torch.Tensor  # [T, J, 2]
-    kp_weight: torch.Tensor  # [T, J] confidence on visible frames with conf >= 0.3, else 0
-    est_rot: torch.Tensor  # [T, 3, 3] camera-frame root rotation estimates
-    est_pos: torch.Tensor  # [T, 3]
-    visible: torch.Tensor  # [T] bool
-    intrinsics: torch.Tensor  # [3, 3]
+    kp2d: torch.Tensor  # [B, T, J, 2]
+    kp_weight: torch.Tensor  # [B, T, J] confidence on visible frames with conf >= 0.3, else 0
+    est_rot: torch.Tensor  # [B, T, 3, 3] camera-frame root rotation estimates (anything where hidden)
+    est_pos: torch.Tensor  # [B, T, 3]
+    visible: torch.Tensor  # [B, T] float, 1 on visible frames
+    valid: torch.Tensor  # [B, T] float, 1 on real (not padded) frames
+    intrinsics: torch.Tensor  # [B, 3, 3]
+
+
+def stack_problems(problems: list[Problem]) -> Problem:
+    """One batch from several problems, frames padded at the end to the longest (``valid`` = 0 there)."""
+    t = max(p.valid.shape[1] for p in problems)
+
+    def pad(x: torch.Tensor) -> torch.Tensor:
+        if x.ndim < 2 or x.shape[1] == t:
+            return x
+        extra = torch.zeros((x.shape[0], t - x.shape[1], *x.shape[2:]), dtype=x.dtype)
+        return torch.cat([x, extra], dim=1)
+
+    fields = [f.name for f in dataclasses.fields(Problem)]
+    cat = {n: torch.cat([pad(getattr(p, n)) if n != "intrinsics" else getattr(p, n) for p in problems]) for n in fields}
+    return Problem(**cat)
+
+
+def _masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """Weighted mean over each row's frames (and joints), summed over rows: rows never interact, so with Adam
+    (per-parameter steps) a batched optimization gives each row the result it would get alone."""
+    dims = tuple(range(1, x.ndim))
+    return ((x * w).sum(dims) / w.sum(dims).clamp(min=1e-6)).sum()
 
 
 def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_rot6: torch.Tensor,
@@ -88,27 +111,29 @@ def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_r
     pos, rot = ego_to_global(_ego_from_angle_form(traj))
     cam_rot = rot6d_to_matrix(cam_rot6)
     joints = torch.einsum("btij,btnj->btni", rot, prob.local_joints) + pos[..., None, :]
-    uv, _ = project_torch(joints, cam_rot, cam_trans, prob.intrinsics)
-    e2d = (prob.kp_weight * ((uv - prob.kp2d) / cfg.s_px).pow(2).sum(-1)).sum((-1, -2))
-    e2d = (e2d / prob.kp_weight.sum().clamp(min=1.0)).mean()
-    v = prob.visible
-    root_cam_rot = cam_rot[:, v] @ rot[:, v]
-    e_rot = ((root_cam_rot - prob.est_rot[v]) / cfg.s_rot).pow(2).sum((-1, -2)).mean()
-    root_cam = torch.einsum("btij,btj->bti", cam_rot[:, v], pos[:, v]) + cam_trans[:, v]
-    e_trans = ((root_cam - prob.est_pos[v]) / cfg.s_trans).pow(2).sum(-1).mean()
+    cam = torch.einsum("btij,btnj->btni", cam_rot, joints) + cam_trans[..., None, :]
+    k = prob.intrinsics
+    uv = cam[..., :2] / cam[..., 2:].clamp(min=1e-3) * k[:, None, None, [0, 1], [0, 1]] + k[:, None, None, :2, 2]
+    e2d = _masked_mean(((uv - prob.kp2d) / cfg.s_px).pow(2).sum(-1), prob.kp_weight)
+    vis, valid = prob.visible, prob.valid
+    e_rot = _masked_mean(((cam_rot @ rot - prob.est_rot) / cfg.s_rot).pow(2).sum((-1, -2)), vis)
+    root_cam = torch.einsum("btij,btj->bti", cam_rot, pos) + cam_trans
+    e_trans = _masked_mean(((root_cam - prob.est_pos) / cfg.s_trans).pow(2).sum(-1), vis)
     ref = _ego_angle_form(prob.ego)
     scales = {"dxy": cfg.s_dxy, "z": cfg.s_z, "tilt": cfg.s_tilt, "dphi": cfg.s_dphi}
-    e_reg = sum(((traj[k][:, 1:] - ref[k][:, 1:]) / s).pow(2).reshape(traj[k].shape[0], -1).mean()
-                for k, s in scales.items())
+    reg_w = valid.clone()
+    reg_w[:, 0] = 0.0  # the initial xy and heading are free
+    e_reg = sum(_masked_mean(((traj[k] - ref[k]) / s).pow(2).sum(-1), reg_w) for k, s in scales.items())
     centers = -torch.einsum("btji,btj->bti", cam_rot, cam_trans)
-    e_smooth = ((cam_rot[:, 1:] - cam_rot[:, :-1]).pow(2).sum((-1, -2)) + (centers[:, 1:] - centers[:, :-1]).pow(2)
-                .sum(-1)).mean() / cfg.s_cam**2
-    e_roll = (cam_rot[..., 0, 2] / cfg.s_roll).pow(2).mean()
+    pair = valid[:, 1:] * valid[:, :-1]
+    step = (cam_rot[:, 1:] - cam_rot[:, :-1]).pow(2).sum((-1, -2)) + (centers[:, 1:] - centers[:, :-1]).pow(2).sum(-1)
+    e_smooth = _masked_mean(step, pair) / cfg.s_cam**2
+    e_roll = _masked_mean((cam_rot[..., 0, 2] / cfg.s_roll).pow(2), valid)
     terms = {"2d": e2d, "rot": e_rot, "trans": e_trans, "reg": e_reg, "smooth": e_smooth, "roll": e_roll}
     weights = {"2d": cfg.w_2d, "rot": cfg.w_rot, "trans": cfg.w_trans, "reg": cfg.w_reg, "smooth": cfg.w_smooth,
                "roll": cfg.w_roll}
     total = sum(weights[k] * terms[k] for k in terms)
-    return total, {k: float(v) for k, v in terms.items()}
+    return total, {k: float(v.detach()) for k, v in terms.items()}
 
 
 def optimize(cfg: OptimConfig, prob: Problem, cam_rot: np.ndarray, cam_trans: np.ndarray, progress: bool = False

@@ -11,7 +11,9 @@
 - ``glamr-direct``: as ``glamr-noopt`` with the direct 6-DoF trajectory predictor (ablation).
 
 A result holds ``N`` samples: sample 0 uses the latent means (deterministic), samples 1.. draw latents from
-the learned priors; the baselines repeat their single answer.
+the learned priors; the baselines repeat their single answer. ``glamr`` optimizes sample 0 only (the metrics
+that depend on the root path use sample 0; the best-of-N PA-MPJPE is root-free), samples 1.. keep their
+predicted trajectories.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from anima.glamr.infill import (
     linear_infill,
     sliding_infill,
 )
-from anima.glamr.optimize import KEYPOINT_MIN_CONF, Problem, initial_cameras, optimize
+from anima.glamr.optimize import KEYPOINT_MIN_CONF, Problem, initial_cameras, optimize, stack_problems
 from anima.glamr.train import FORMAT, PoseStats
 from anima.glamr.trajectory import TrajArch, TrajectoryCVAE, to_world
 from anima.motion.rotations import matrix_to_quat, quat_continuous, quat_mul, quat_normalize, quat_to_matrix
@@ -160,46 +162,79 @@ def predict_trajectory(models: Models, angles: np.ndarray, output: str, seed: in
 
 
 def _problem(seq: Sequence, local: np.ndarray, ego: torch.Tensor) -> Problem:
+    """The optimization inputs of one sequence, one row per sample."""
+    n = len(local)
     vis = seq["visible"]
     conf = seq["kp2d_conf"] * vis[:, None]
-    f32 = lambda x: torch.as_tensor(np.nan_to_num(np.asarray(x, dtype=np.float32)))  # noqa: E731
     est_quat = np.where(vis[:, None], seq["est_root_quat"], np.array([1.0, 0, 0, 0], dtype=np.float32))
-    return Problem(local_joints=f32(local), ego=ego.float(), kp2d=f32(seq["kp2d"]),
-                   kp_weight=f32(np.where(conf >= KEYPOINT_MIN_CONF, conf, 0.0)), est_rot=f32(quat_to_matrix(est_quat)),
-                   est_pos=f32(seq["est_root_pos"]), visible=torch.as_tensor(vis), intrinsics=f32(seq["intrinsics"]))
+
+    def rows(x: np.ndarray) -> torch.Tensor:
+        x = torch.as_tensor(np.nan_to_num(np.asarray(x, dtype=np.float32)))
+        return x.expand(n, *x.shape).contiguous()
+
+    return Problem(local_joints=torch.as_tensor(local, dtype=torch.float32), ego=ego.float(), kp2d=rows(seq["kp2d"]),
+                   kp_weight=rows(np.where(conf >= KEYPOINT_MIN_CONF, conf, 0.0)),
+                   est_rot=rows(quat_to_matrix(est_quat)), est_pos=rows(seq["est_root_pos"]), visible=rows(vis),
+                   valid=rows(np.ones(seq.num_frames)), intrinsics=rows(seq["intrinsics"]))
 
 
 # ------------------------------------------------------------------------------------------- methods
-def run_method(seq: Sequence, method: str, models: Models | None, samples: int = 1, seed: int = 0,
-               optim: OptimConfig | None = None, progress: bool = False) -> Result:
-    """World motion samples of one method on one sequence (module docstring)."""
+def _baseline(seq: Sequence, method: str, angles: np.ndarray) -> Result:
+    """Camera-frame root interpolated across hidden frames, placed by the true (or the first) camera."""
+    vis, t, n = seq["visible"], seq.num_frames, len(angles)
+    pos_c, quat_c = interpolate_root(seq["est_root_pos"].astype(np.float64), seq["est_root_quat"].astype(np.float64),
+                                     vis)
+    cam_rot, cam_trans = seq["cam_rot"].astype(np.float64), seq["cam_trans"].astype(np.float64)
+    if method == "static":
+        cam_rot, cam_trans = np.repeat(cam_rot[:1], t, 0), np.repeat(cam_trans[:1], t, 0)
+    pos, quat = to_world_frame(pos_c, quat_c, cam_rot, cam_trans)
+    return Result(np.repeat(pos[None], n, 0), np.repeat(quat[None], n, 0), angles)
+
+
+def _trajectory_result(pred: torch.Tensor, output: str, angles: np.ndarray, info: dict[str, Any]) -> Result:
+    pos, rot = to_world(pred.double(), output)
+    return Result(pos.numpy(), matrix_to_quat(rot.numpy()), angles, info)
+
+
+def run_methods(seqs: list[Sequence], method: str, models: Models | None, samples: int = 1, seed: int = 0,
+                optim: OptimConfig | None = None, progress: bool = False) -> list[Result]:
+    """World motion samples of one method on each sequence (module docstring). ``glamr`` optimizes all
+    sequences and samples in one padded batch (rows are independent, see :mod:`anima.glamr.optimize`)."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
-    vis = seq["visible"]
-    if not vis.any():
-        raise ValueError(f"{seq.name}: no visible frame")
+    for seq in seqs:
+        if not seq["visible"].any():
+            raise ValueError(f"{seq.name}: no visible frame")
     base = "infiller" if method.startswith("glamr") else method
-    angles = infill_samples(seq, models, base, samples, seed)
-    n, t = len(angles), seq.num_frames
+    angles = [infill_samples(seq, models, base, samples, seed) for seq in seqs]
     if not method.startswith("glamr"):
-        pos_c, quat_c = interpolate_root(seq["est_root_pos"].astype(np.float64),
-                                         seq["est_root_quat"].astype(np.float64), vis)
-        cam_rot, cam_trans = seq["cam_rot"].astype(np.float64), seq["cam_trans"].astype(np.float64)
-        if method == "static":
-            cam_rot, cam_trans = np.repeat(cam_rot[:1], t, 0), np.repeat(cam_trans[:1], t, 0)
-        pos, quat = to_world_frame(pos_c, quat_c, cam_rot, cam_trans)
-        return Result(np.repeat(pos[None], n, 0), np.repeat(quat[None], n, 0), angles)
+        return [_baseline(seq, method, a) for seq, a in zip(seqs, angles, strict=True)]
     output = "global" if method == "glamr-direct" else "ego"
-    pred = predict_trajectory(models, angles, output, seed)
-    info: dict[str, Any] = {}
-    if method == "glamr":
-        local = root_frame_joints(seq, angles)
-        pos0, rot0 = ego_to_global(pred.double())
-        cams = [initial_cameras(p, r, seq["est_root_pos"], seq["est_root_quat"], vis)
-                for p, r in zip(pos0.numpy(), rot0.numpy(), strict=True)]
-        cam_rot, cam_trans = np.stack([c[0] for c in cams]), np.stack([c[1] for c in cams])
-        pred, info = optimize(optim or OptimConfig(), _problem(seq, local, pred), cam_rot, cam_trans, progress)
-    pos, rot = to_world(pred.double(), output)
-    quat = matrix_to_quat(rot.numpy())
-    return Result(pos.numpy(), quat, angles, info)
+    preds = [predict_trajectory(models, a, output, seed) for a in angles]
+    if method != "glamr":
+        return [_trajectory_result(p, output, a, {}) for p, a in zip(preds, angles, strict=True)]
+    problems, rots, transes = [], [], []
+    for seq, a, pred in zip(seqs, angles, preds, strict=True):  # sample 0 only: see the module docstring
+        problems.append(_problem(seq, root_frame_joints(seq, a[:1]), pred[:1]))
+        pos0, rot0 = ego_to_global(pred[0].double())
+        rot, trans = initial_cameras(pos0.numpy(), rot0.numpy(), seq["est_root_pos"], seq["est_root_quat"],
+                                     seq["visible"])
+        rots.append(rot)
+        transes.append(trans)
+    batch = stack_problems(problems)
+    t_max = batch.valid.shape[1]
+    pad = lambda x: np.concatenate([x, np.repeat(x[-1:], t_max - len(x), 0)])  # noqa: E731
+    ego, terms = optimize(optim or OptimConfig(), batch, np.stack([pad(r) for r in rots]),
+                          np.stack([pad(t) for t in transes]), progress)
+    out = []
+    for row, (seq, a, pred) in enumerate(zip(seqs, angles, preds, strict=True)):
+        pred = pred.clone()
+        pred[0] = ego[row, : seq.num_frames]
+        out.append(_trajectory_result(pred, "ego", a, terms))
+    return out
 
+
+def run_method(seq: Sequence, method: str, models: Models | None, samples: int = 1, seed: int = 0,
+               optim: OptimConfig | None = None, progress: bool = False) -> Result:
+    """:func:`run_methods` on one sequence."""
+    return run_methods([seq], method, models, samples, seed, optim, progress)[0]

@@ -1,0 +1,89 @@
+"""Global optimization: camera initialization, the energy at the truth, batching, fitting the 2D evidence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from anima.glamr.config import OptimConfig
+from anima.glamr.geometry import global_to_ego
+from anima.glamr.optimize import _ego_angle_form as angle_form
+from anima.glamr.optimize import energy, initial_cameras, optimize, stack_problems
+from anima.glamr.pipeline import _problem, root_frame_joints
+from anima.motion.rotations import quat_to_matrix
+
+
+def _truth(seq):
+    pos, quat = seq["gt_root_pos"].astype(np.float64), seq["gt_root_quat"].astype(np.float64)
+    ego = torch.tensor(global_to_ego(pos, quat), dtype=torch.float32)[None]
+    local = root_frame_joints(seq, seq["gt_angles"].astype(np.float64)[None])
+    return pos, quat, ego, local
+
+
+def test_initial_cameras_recover_true_cameras(clean_sequence):
+    s = clean_sequence
+    pos, quat, _, _ = _truth(s)
+    rot, trans = initial_cameras(pos, quat_to_matrix(quat), s["est_root_pos"], s["est_root_quat"], s["visible"])
+    vis = s["visible"]
+    np.testing.assert_allclose(rot[vis], s["cam_rot"][vis], atol=1e-4)
+    np.testing.assert_allclose(trans[vis], s["cam_trans"][vis], atol=1e-3)
+    assert np.isfinite(rot).all() and np.isfinite(trans).all()  # hidden frames interpolated
+
+
+def test_energy_is_near_zero_at_the_truth_and_grows_off_it(clean_sequence):
+    s = clean_sequence
+    _, _, ego, local = _truth(s)
+    prob = _problem(s, local, ego)
+    cfg = OptimConfig()
+    traj = angle_form(ego)
+    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
+    trans = torch.tensor(s["cam_trans"])[None]
+    _, terms = energy(cfg, prob, traj, rot6, trans)
+    assert terms["2d"] < 1e-3 and terms["rot"] < 1e-3 and terms["trans"] < 1e-3 and terms["reg"] == 0.0
+    shifted = dict(traj, dxy=traj["dxy"] + 0.01)
+    _, moved = energy(cfg, prob, shifted, rot6, trans)
+    assert moved["2d"] > 10 * terms["2d"] + 1e-2 and moved["reg"] > 0.1
+
+
+def test_optimization_fits_keypoints_from_perturbed_cameras(clean_sequence):
+    s = clean_sequence
+    _, _, ego, local = _truth(s)
+    prob = _problem(s, local, ego)
+    trans0 = s["cam_trans"][None] + np.array([0.3, -0.2, 0.5], dtype=np.float32)  # a wrong camera position
+    cfg = OptimConfig(iters_cam=60, iters_all=0)
+    traj = angle_form(ego)
+    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
+    _, before = energy(cfg, prob, traj, rot6, torch.tensor(trans0))
+    _, after = optimize(cfg, prob, s["cam_rot"][None], trans0)
+    assert after["2d"] < 0.2 * before["2d"]
+
+
+def test_batched_rows_are_independent(clean_sequence, sequence):
+    a, b = clean_sequence, sequence
+    probs, cams = [], []
+    n = a.num_frames
+    for s, frames in ((a, n), (b, 70)):
+        sl = slice(0, frames)
+        _, _, ego, local = _truth(s)
+        p = _problem(s, local, ego)
+        for f in ("local_joints", "ego", "kp2d", "kp_weight", "est_rot", "est_pos", "visible", "valid"):
+            setattr(p, f, getattr(p, f)[:, sl])
+        probs.append(p)
+        cams.append((s["cam_rot"][sl] * 1.0, s["cam_trans"][sl] + 0.2))
+    cfg = OptimConfig(iters_cam=5, iters_all=5)
+    alone, _ = optimize(cfg, probs[1], cams[1][0][None], cams[1][1][None])
+    pad = lambda x, n: np.concatenate([x, np.repeat(x[-1:], n - len(x), 0)])  # noqa: E731
+    both, _ = optimize(cfg, stack_problems(probs), np.stack([cams[0][0], pad(cams[1][0], n)]),
+                       np.stack([cams[0][1], pad(cams[1][1], n)]))
+    # xy steps and height have strong gradients; near-zero-gradient components (the tilt at the truth) move by
+    # Adam's sign-like steps on float round-off, which differs between batch shapes
+    torch.testing.assert_close(both[1, :70, :3], alone[0, :, :3], atol=2e-3, rtol=0.0)
+    assert both.shape == (2, n, 11)
+
+
+def test_bad_method_name(sequence):
+    from anima.glamr.pipeline import run_method
+
+    with pytest.raises(ValueError, match="unknown method"):
+        run_method(sequence, "nope", None)
