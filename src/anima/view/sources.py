@@ -32,16 +32,22 @@ def clip_scene(motion, fps: float = VIEW_FPS) -> Scene:
 
 
 def run_scene(run: str, offset: float = 1.0) -> Scene:
-    """An imitation policy (run folder, checkpoint or shipped name) rolled out once from the clip's first
-    frame with :func:`anima.imitate.evaluate.run_episode`: the simulated humanoid, its reference
-    (``offset`` m to the side) and the residual force on the root as an arrow."""
+    """An imitation policy (run folder, checkpoint or shipped name): see :func:`policy_scene`."""
+    from anima.imitate.runs import load_run
+
+    cfg, policy, _ = load_run(run)
+    return policy_scene(cfg, policy, str(run), offset)
+
+
+def policy_scene(cfg, policy, name: str, offset: float = 1.0) -> Scene:
+    """``policy`` rolled out once from the clip's first frame with :func:`anima.imitate.evaluate.run_episode`:
+    the simulated humanoid, its reference (``offset`` m to the side) and the residual force on the root as
+    an arrow."""
     from anima.imitate.evaluate import run_episode
     from anima.imitate.render import scene_with_ghost
-    from anima.imitate.runs import load_run
     from anima.sim.imitation import ImitationEnv
     from anima.view.mujoco_layers import body_layers, geoms_of_bodies
 
-    cfg, policy, _ = load_run(run)
     env = ResidualForceRecorder(ImitationEnv(cfg.env_config()))
     episode = run_episode(policy, env)
     env.close()
@@ -59,14 +65,14 @@ def run_scene(run: str, offset: float = 1.0) -> Scene:
     arrows = np.stack([sim_q[:, :3], sim_q[:, :3] + forces * FORCE_ARROW_M_PER_N], axis=1)[:, None]
     layers.append(Segments("residual force", arrows, FORCE_RGB, thickness=0.015, arrows=True))
     outcome = "fell" if episode.fell else "tracked the whole clip"
-    return Scene(f"{run}: {Path(cfg.clip).stem}, rfc={cfg.rfc} ({outcome}, {len(sim_q)} frames)", layers, VIEW_FPS,
+    return Scene(f"{name}: {Path(cfg.clip).stem}, rfc={cfg.rfc} ({outcome}, {len(sim_q)} frames)", layers, VIEW_FPS,
                  look_at=_center(sim_q[:, :3]), camera_offset=_side_on(sim_q[:, :3]))
 
 
 class ResidualForceRecorder:
-    """An ImitationEnv that also keeps, after every step, the residual force on the root in world
-    coordinates (the free joint's linear generalized force: the implicit root force, or the sum of the
-    explicit forces). Everything else is the wrapped env's."""
+    """An ImitationEnv that also keeps, after every step, the net residual force in world coordinates: the
+    implicit root force (the free joint's linear generalized force) plus the explicit per-body forces.
+    Everything else is the wrapped env's."""
 
     def __init__(self, env):
         self.env = env
@@ -77,7 +83,8 @@ class ResidualForceRecorder:
 
     def step(self, action):
         result = self.env.step(action)
-        self.forces.append(self.env.data.qfrc_applied[:3].copy())
+        physics = self.env.vec.physics
+        self.forces.append(physics.qfrc_applied[0, :3] + physics.xfrc_applied[0, :, :3].sum(axis=0))
         return result
 
     def root_forces(self, frames: int) -> np.ndarray:
