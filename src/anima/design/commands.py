@@ -114,17 +114,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.design.config import DesignConfig
 
-    design = sub.add_parser("design", help="Transform2Act: design a body and its controller together")
+    design = sub.add_parser("design", help="Transform2Act: design a body and its controller together",
+                            epilog="example: anima design render swimmer -o swimmer.mp4")
     dsub = design.add_subparsers(dest="design_command", metavar="ACTION")
 
-    p = dsub.add_parser("train", help="train Transform2Act (or a baseline) on a design env")
+    p = dsub.add_parser("train", help="train Transform2Act (or a baseline) on a design env",
+                        epilog="example: anima design train --env locomotion-2d --out runs/design-2d")
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--log-every", type=int, default=1, help="print a line every N iterations")
     add_config_flags(p, DesignConfig)
     p.set_defaults(func=_train)
 
-    p = dsub.add_parser("evaluate", help="episode reward and forward distance of the final design")
+    p = dsub.add_parser("evaluate", help="episode reward and forward distance of the final design",
+                        epilog="example: anima design evaluate swimmer")
     p.add_argument("run", help="run directory, shipped .pt file or env name (the shipped design of --method)")
     _method_flag(p)
     p.add_argument("--sampled", action="store_true", help="sample controls from the policy (default: mean)")
@@ -134,7 +137,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="one JSON object (keys env, method, reward, distance_m, num_joints, episodes, ...)")
     p.set_defaults(func=_evaluate)
 
-    p = dsub.add_parser("render", help="MP4 of the final design driven by its controller")
+    p = dsub.add_parser("render", help="MP4 of the final design driven by its controller",
+                        epilog="example: anima design render swimmer -o swimmer.mp4")
     p.add_argument("run")
     _method_flag(p)
     p.add_argument("-o", "--out", required=True, type=Path)
@@ -143,7 +147,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--height", type=int, default=360)
     p.set_defaults(func=_render)
 
-    p = dsub.add_parser("export", help="the final design's body alone as MJCF, attachable into other models")
+    p = dsub.add_parser("export", help="the final design's body alone as MJCF, attachable into other models",
+                        epilog="example: anima design export swimmer -o swimmer.xml")
     p.add_argument("run")
     _method_flag(p)
     p.add_argument("-o", "--out", required=True, type=Path, help="body MJCF (no floor, lights or slide joints)")
@@ -154,7 +159,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the design graph JSON here")
     p.set_defaults(func=_export)
 
-    p = dsub.add_parser("ship", help="write the compact pretrained file of a run (< 2 MB)")
+    p = dsub.add_parser("ship", help="write the compact pretrained file of a run (< 2 MB)",
+                        epilog="example: anima design ship runs/design-2d -o design.pt")
     p.add_argument("run")
     _method_flag(p)
     p.add_argument("-o", "--out", required=True, type=Path)

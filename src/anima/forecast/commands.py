@@ -136,24 +136,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.forecast.config import TrainConfig
 
-    top = subparsers.add_parser("forecast", help="diverse human motion forecasting (CVAE, DSF, DLow)")
+    top = subparsers.add_parser("forecast", help="diverse human motion forecasting (CVAE, DSF, DLow)",
+                                epilog="example: anima forecast eval --dataset humaneva --model dlow")
     sub = top.add_subparsers(dest="forecast_command", metavar="ACTION")
     top.set_defaults(func=lambda a: (top.print_help(), 2)[1])
 
-    p = sub.add_parser("train", help="train a cvae, or dsf/dlow over a frozen cvae")
+    p = sub.add_parser("train", help="train a cvae, or dsf/dlow over a frozen cvae",
+                       epilog="example: anima forecast train --dataset humaneva --model cvae --out runs/he-cvae")
     add_config_flags(p, TrainConfig)
     p.add_argument("--out", default=None, help="run directory (default runs/forecast-<dataset>-<model>-...)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last epoch")
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="APD, ADE, FDE, MMADE, MMFDE on the test (or validation) windows")
+    p = sub.add_parser("eval", help="APD, ADE, FDE, MMADE, MMFDE on the test (or validation) windows",
+                       epilog="example: anima forecast eval --dataset humaneva --model dlow --samples 50")
     _common(p)
     p.add_argument("--split", choices=("test", "val"), default="test",
                    help="val: the validation windows carved out of the training data (make choices there)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
 
-    p = sub.add_parser("sample", help="render the K futures of one test window as stick figures")
+    p = sub.add_parser("sample", help="render the K futures of one test window as stick figures",
+                       epilog="example: anima forecast sample -o futures.mp4 --index 3")
     _common(p)
     p.add_argument("-o", "--output", required=True, type=Path, help="output .mp4 (or .gif)")
     p.add_argument("--index", type=int, default=0, help="test window index")

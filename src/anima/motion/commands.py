@@ -98,13 +98,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     from anima.render import add_camera_flags
 
-    p = sub.add_parser("info", help="print a clip's frames, fps, duration, joints, DoFs")
+    p = sub.add_parser("info", help="print a clip's frames, fps, duration, joints, DoFs",
+                       epilog="example: anima info 02_01.amc --skeleton 08.asf")
     p.add_argument("path", nargs="?", help="motion file (.amc, .bvh, DeepMimic .txt); default: shipped CMU walk")
     p.add_argument("--skeleton", help="ASF for an AMC, or a DeepMimic character file")
     _add_reader_flags(p)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("replay", help="render a clip kinematically on its humanoid to MP4 / PNG")
+    p = sub.add_parser("replay", help="render a clip kinematically on its humanoid to MP4 / PNG",
+                       epilog="example: anima replay -o walk.mp4 --camera track")
     p.add_argument("path", nargs="?", help="motion file; default: shipped CMU walk 02_01 on subject 08")
     p.add_argument("--skeleton", help="ASF for an AMC, or a DeepMimic character file")
     _add_reader_flags(p)

@@ -18,11 +18,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.traj.config import ModelConfig, TrainConfig
 
-    traj = subparsers.add_parser("traj", help="AgentFormer multi-agent trajectory forecasting (ETH/UCY)")
+    traj = subparsers.add_parser("traj", help="AgentFormer multi-agent trajectory forecasting (ETH/UCY)",
+                                 epilog="example: anima traj eval --scene eth")
     sub = traj.add_subparsers(dest="traj_command", metavar="COMMAND")
     traj.set_defaults(func=lambda args: (traj.print_help(), 2)[1])
 
-    p = sub.add_parser("train", help="train stage 1 (CVAE) or stage 2 (sampler) for one left-out scene")
+    p = sub.add_parser("train", help="train stage 1 (CVAE) or stage 2 (sampler) for one left-out scene",
+                       epilog="example: anima traj train --scene eth --out runs/traj-eth")
     p.add_argument("--scene", required=True, choices=SCENE_CHOICES)
     p.add_argument("--out", type=Path, default=None, help="run folder [default: runs/traj-<scene>]")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
@@ -32,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_flags(p, ModelConfig, skip=("obs_len", "pred_len"))
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="minADE_K / minFDE_K on a scene's test windows")
+    p = sub.add_parser("eval", help="minADE_K / minFDE_K on a scene's test windows",
+                       epilog="example: anima traj eval --scene eth --samples 20")
     p.add_argument("--scene", required=True, choices=SCENE_CHOICES)
     p.add_argument("--run", type=Path, default=None, help="run folder or checkpoint [default: shipped one]")
     p.add_argument("--model", choices=("agentformer", "cv"), default="agentformer",
@@ -45,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
 
-    p = sub.add_parser("plot", help="past, ground truth and K samples of a few test windows")
+    p = sub.add_parser("plot", help="past, ground truth and K samples of a few test windows",
+                       epilog="example: anima traj plot --scene eth -o eth.png")
     p.add_argument("--scene", required=True, choices=SCENE_CHOICES)
     p.add_argument("-o", "--output", type=Path, required=True, help="PNG path")
     p.add_argument("--run", type=Path, default=None, help="run folder or checkpoint [default: shipped one]")
