@@ -15,6 +15,7 @@ from anima.errors import CheckpointError, ConfigError, MalformedFileError
 COMMAND_MODULES = (
     "anima.motion.commands",  # info, replay
     "anima.imitate.commands",  # imitate, evaluate, render, plot, pretrained
+    "anima.track.commands",  # track train/eval/render
     "anima.forecast.commands",  # forecast train/eval/sample
     "anima.traj.commands",  # traj train/eval/plot
     "anima.design.commands",  # design train/evaluate/render/export
@@ -25,7 +26,11 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="anima", description="anima: simulate, perceive and generate human behavior")
+    from importlib.metadata import version
+
+    parser = argparse.ArgumentParser(prog="anima", description="anima: simulate, perceive and generate human behavior",
+                                     epilog="example: anima render walk -o walk.mp4; anima data list; anima view walk")
+    parser.add_argument("--version", action="version", version=f"anima {version('anima')}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

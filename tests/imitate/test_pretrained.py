@@ -35,7 +35,7 @@ def test_render_writes_an_mp4_with_one_frame_per_step(tmp_path):
     episode = run_episode(policy, env)
     episode.sim_qpos, episode.ref_qpos = episode.sim_qpos[:12], episode.ref_qpos[:12]  # keep the test short
     out = tmp_path / "walk.mp4"
-    assert render_episode(cfg, episode, out, width=160, height=120, side_offset=1.0) == 12
+    assert render_episode(cfg.humanoid, "walk", episode, out, width=160, height=120, side_offset=1.0) == 12
     frames = np.stack(list(iio.imiter(out)))
     assert frames.shape == (12, 120, 160, 3) and frames.std() > 5
 

@@ -29,10 +29,11 @@ class Episode:
 
 
 def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float = 0.0, seed: int = 0,
-                residual: bool = True) -> Episode:
-    """One deterministic episode from frame 0 (optionally with noisy initial joint velocities).
-    ``residual=False`` zeroes the residual-force part of every action: what the policy tracks without help."""
-    obs, _ = env.reset(seed=seed, options={"start_frame": 0})
+                residual: bool = True, clip: int = 0, start_frame: int = 0) -> Episode:
+    """One deterministic episode from ``start_frame`` (default the first) of ``clip`` (of the env's library),
+    optionally with noisy initial joint velocities. ``residual=False`` zeroes the residual-force part of
+    every action: what the policy tracks without help."""
+    obs, _ = env.reset(seed=seed, options={"start_frame": start_frame, "clip": clip})
     vec = env.vec
     if qvel_noise > 0:
         qvel = env.qvel.copy()

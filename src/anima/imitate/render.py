@@ -14,10 +14,10 @@ from anima.render import Renderer, add_stage, camera_azimuth, render_frames, wri
 GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
 
 
-def scene_with_ghost(cfg: ImitateConfig) -> tuple[mujoco.MjModel, int]:
-    """A render-only model: the simulated humanoid plus a translucent copy (prefix ``ref_``) for the
-    reference. Returns the model and the simulated humanoid's qpos size."""
-    skeleton = load_preset(cfg.humanoid)
+def scene_with_ghost(humanoid: str | ImitateConfig) -> tuple[mujoco.MjModel, int]:
+    """A render-only model: the simulated humanoid (a preset name, or a run config's) plus a translucent
+    copy (prefix ``ref_``) for the reference. Returns the model and the simulated humanoid's qpos size."""
+    skeleton = load_preset(humanoid if isinstance(humanoid, str) else humanoid.humanoid)
     spec = build_spec(skeleton, HumanoidConfig(actuators=False))
     nq = spec.compile().nq
     build_spec(skeleton, HumanoidConfig(actuators=False, rgba=GHOST_RGBA, floor=False), prefix="ref_", spec=spec)
@@ -25,12 +25,13 @@ def scene_with_ghost(cfg: ImitateConfig) -> tuple[mujoco.MjModel, int]:
     return spec.compile(), nq
 
 
-def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: float = 30.0, width: int = 480,
-                   height: int = 360, side_offset: float = 0.0, png: str | Path | None = None,
+def render_episode(humanoid: str, label: str, episode: Episode, out: str | Path, fps: float = 30.0,
+                   width: int = 480, height: int = 360, side_offset: float = 0.0, png: str | Path | None = None,
                    camera: str = "side", shadows: bool | None = None) -> int:
-    """Write the episode as an MP4 (reference shifted ``side_offset`` meters sideways, 0 = overlaid;
-    ``camera``: side, front or track), with the clip name and frame counter in the corner."""
-    model, nq = scene_with_ghost(cfg)
+    """Write the episode of the ``humanoid`` preset as an MP4 (reference shifted ``side_offset`` meters
+    sideways, 0 = overlaid; ``camera``: side, front or track), with ``label`` (the clip name) and the frame
+    counter in the corner."""
+    model, nq = scene_with_ghost(humanoid)
     data = mujoco.MjData(model)
 
     def set_state(t: int) -> None:
@@ -42,7 +43,6 @@ def render_episode(cfg: ImitateConfig, episode: Episode, out: str | Path, fps: f
 
     renderer = Renderer(model, width, height, azimuth=camera_azimuth(camera, episode.ref_qpos[:, :3]), distance=4.5,
                         follow_heading=camera == "track", shadows=shadows)
-    label = Path(cfg.clip).stem
     try:
         frames = render_frames(renderer, data, range(len(episode.sim_qpos)), set_state, label=label)
         count = write_video(out, frames, fps)

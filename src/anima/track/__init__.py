@@ -1,0 +1,1 @@
+"""Universal motion tracker: a motion library, hard-negative sampling, one policy for any clip."""
