@@ -1,6 +1,6 @@
 """The Transform2Act comparison, resumable: every (env, method, seed) run, one at a time.
 
-    nice -n 19 python3 experiments/design_compare.py [--out runs/design] [--steps 1000000] [--seeds 0 1 2]
+    nice -n 19 python3 experiments/design_compare.py [--out runs/design] [--steps 131072] [--seeds 0 1 2]
         [--envs ...] [--methods transform2act random-search no-gnn] [--dry-run]
 
 Each run is ``anima design train --resume`` into ``OUT/<method>-<env>-s<seed>`` with the same number of
@@ -69,7 +69,8 @@ def log(out: Path, line: str) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("runs/design"))
-    parser.add_argument("--steps", type=int, default=1_000_000, help="env steps per run (all methods)")
+    # 36 runs x 131,072 steps at ~290 env steps per CPU-second (smoke runs, docs/results/design.md) ~ 4.5 CPU-h
+    parser.add_argument("--steps", type=int, default=131_072, help="env steps per run (all methods)")
     parser.add_argument("--batch", type=int, default=8192, help="env steps per PPO iteration")
     parser.add_argument("--population", type=int, default=16, help="random-search designs")
     parser.add_argument("--eval-every", type=int, default=5)
