@@ -98,7 +98,8 @@ def _check_map(source: Skeleton, target: Skeleton, mapping: dict[str, str]) -> N
     if twice:
         raise RetargetError(f"joint map uses source joints {twice} for more than one target joint")
     if target.names[0] not in mapping:
-        raise RetargetError(f"the target root {target.names[0]!r} is not mapped to a source joint")
+        raise RetargetError(f"cannot map target joints [{target.names[0]!r}]: the root has no source joint; "
+                            "pass a joint map file")
 
 
 def _rest_world(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
