@@ -29,3 +29,42 @@ def test_replay_default_clip(tmp_path, capsys):
     out = tmp_path / "walk.mp4"
     assert main(["replay", "-o", str(out), "--fps", "10"]) == 0
     assert out.stat().st_size > 1000
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    import pytest
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"anima {version('anima')}"
+
+
+EXAMPLE_COMMANDS = ("info", "replay", "imitate", "evaluate", "render", "plot", "pretrained", "forecast", "traj",
+                    "design", "data", "view")
+
+
+def _parsers(parser, path=()):
+    """(command path, parser) for every parser and subparser under ``parser``."""
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def test_every_command_help_shows_an_example_of_itself():
+    from anima.cli import build_parser
+
+    checked = 0
+    for path, parser in _parsers(build_parser()):
+        if not path or path[0] not in EXAMPLE_COMMANDS:
+            continue
+        help_text = parser.format_help()
+        assert "example: anima " + path[0] in help_text, f"anima {' '.join(path)} --help has no example"
+        checked += 1
+    assert checked >= 20

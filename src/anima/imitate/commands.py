@@ -117,7 +117,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     from anima.imitate.config import ImitateConfig
     from anima.render import add_camera_flags
 
-    p = sub.add_parser("imitate", help="train a policy that imitates a clip in physics (PPO + RFC)")
+    p = sub.add_parser("imitate", help="train a policy that imitates a clip in physics (PPO + RFC)",
+                       epilog="example: anima imitate --out runs/walk --minutes 15")
     p.add_argument("clip", nargs="?", default=None, help="clip file (default: the shipped CMU walk)")
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -126,14 +127,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_config_flags(p, ImitateConfig, skip=("clip",))
     p.set_defaults(func=_imitate)
 
-    p = sub.add_parser("evaluate", help="tracking metrics of a policy (MPJPE, success, return)")
+    p = sub.add_parser("evaluate", help="tracking metrics of a policy (MPJPE, success, return)",
+                       epilog="example: anima evaluate walk --json")
     p.add_argument("run", help="run directory, checkpoint or shipped policy name")
     p.add_argument("--episodes", type=int, default=5, help="episode 0 deterministic, the rest with noisy starts")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="one JSON object")
     p.set_defaults(func=_evaluate)
 
-    p = sub.add_parser("render", help="MP4 of the simulated humanoid and its translucent reference")
+    p = sub.add_parser("render", help="MP4 of the simulated humanoid and its translucent reference",
+                       epilog="example: anima render walk -o walk.mp4 --camera front")
     p.add_argument("run")
     p.add_argument("-o", "--out", required=True, type=Path)
     p.add_argument("--png", type=Path, default=None, help="also a PNG of the middle frame")
@@ -143,12 +146,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_camera_flags(p)
     p.set_defaults(func=_render)
 
-    p = sub.add_parser("plot", help="learning curves of runs in one PNG")
+    p = sub.add_parser("plot", help="learning curves of runs in one PNG",
+                       epilog="example: anima plot runs/walk runs/walk-none -o curves.png")
     p.add_argument("runs", nargs="+")
     p.add_argument("-o", "--out", required=True, type=Path)
     p.add_argument("--x", choices=("env_steps", "time_s"), default="env_steps")
     p.add_argument("--labels", nargs="*", default=None)
     p.set_defaults(func=_plot)
 
-    p = sub.add_parser("pretrained", help="list the shipped imitation policies")
+    p = sub.add_parser("pretrained", help="list the shipped imitation policies",
+                       epilog="example: anima pretrained")
     p.set_defaults(func=_pretrained)
