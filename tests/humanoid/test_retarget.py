@@ -19,6 +19,7 @@ from anima.humanoid import (
     retarget,
 )
 from anima.humanoid.joint_map import match_names, match_roles
+from anima.humanoid.report import clips_under
 from anima.motion import Joint, Skeleton, load_motion, write_bvh
 
 CMU_BVH_NAMES = {
@@ -212,18 +213,11 @@ def test_ground_puts_lowest_joint_at_clearance(walk):
     assert np.isclose(g.global_positions()[..., 2].min(), 0.02)
 
 
-def _humanoid_clips(root):
-    mocap = root / "mocap"
-    clips = sorted(mocap.rglob("*.amc")) + sorted(mocap.rglob("*.bvh"))
-    clips += sorted((mocap / "deepmimic" / "motions").glob("*.txt"))
-    return clips + sorted((mocap / "amp_isaacgymenvs" / "amp_motions").glob("*.npy"))
-
-
 @pytest.mark.slow
 def test_every_shared_humanoid_clip_retargets_onto_cmu08(data_dir):
     target = load_preset("cmu08")
     worst = {}
-    for path in _humanoid_clips(data_dir):
+    for path in clips_under(data_dir / "mocap"):
         motion = load_motion(path)
         moved = retarget(motion, target)
         cosines = bone_direction_cosines(motion, moved, joint_map_between(motion.skeleton, target)[0])
