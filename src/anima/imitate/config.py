@@ -71,7 +71,8 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig: clip not found: {self.clip}")
 
     def env_config(self) -> ImitationConfig:
-        return ImitationConfig(clip=resolve_clip(self.clip), skeleton=self.skeleton, humanoid=self.humanoid,
+        return ImitationConfig(clip=resolve_clip(self.clip), skeleton=resolve_clip(self.skeleton) if self.skeleton
+                               else "", humanoid=self.humanoid,
                                source_fps=self.source_fps,
                                rfc=self.rfc, residual_force_scale=self.residual_force_scale,
                                residual_limit=self.residual_limit,

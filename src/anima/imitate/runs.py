@@ -68,8 +68,8 @@ def load_run(run: str | Path) -> tuple[ImitateConfig, GaussianMLPPolicy, dict]:
 
 
 def _shipped_copy(clip: str) -> str:
-    """The clip as an ``anima-assets:`` name when anima ships a byte-identical copy, so that a shipped
-    policy works without the dataset it was trained on."""
+    """The clip (or skeleton) file as an ``anima-assets:`` name when anima ships a byte-identical copy, so
+    that a shipped policy works without the dataset it was trained on."""
     path = Path(resolve_clip(clip))
     copy = MOCAP_ASSETS / path.name
     if path.is_file() and copy.is_file() and copy.read_bytes() == path.read_bytes():
@@ -83,6 +83,8 @@ def export_policy(run: str | Path, out: str | Path) -> Path:
     payload = load_checkpoint(run / CHECKPOINT_FILE)
     cfg = dict(read_run_config(run) or payload["extra"]["imitate"])
     cfg["clip"] = _shipped_copy(cfg["clip"])
+    if cfg.get("skeleton"):
+        cfg["skeleton"] = _shipped_copy(cfg["skeleton"])
     slim = {"format": EXPORT_FORMAT, "imitate": cfg, "policy": payload["policy"],
             "policy_kwargs": payload["policy_kwargs"], "state": payload["state"]}
     save_checkpoint(out, slim)
