@@ -5,7 +5,7 @@
 Reads ``RUNS/<method>-<env>-s<seed>`` (written by ``experiments/design_compare.py``). Writes
 ``docs/figures/design_<tag>_<env>.png`` (forward distance with mean controls, and reward, from each run's
 periodic evaluation, mean +- std over seeds; random search = best member so far), ``docs/figures/
-design_<tag>_designs.png`` (the seed-0 final designs), ``experiments/design_<tag>_results.json`` (one record
+design_<tag>_designs_<envs>.png`` (the seed-0 final designs), ``experiments/design_<tag>_results.json`` (one record
 per finished run: final design evaluated over ``--episodes`` episodes with mean controls and again with
 sampled controls, as ``anima design evaluate RUN [--sampled] --json``) and prints the markdown table of
 docs/results/design.md (mean +- std over seeds, and Transform2Act / random search forward distance).
@@ -20,12 +20,12 @@ import json
 from pathlib import Path
 
 import numpy as np
-from anima.sim.render import write_png
 
 import anima  # noqa: F401  (chooses the headless GL backend before mujoco)
 from anima.design.runs import load_run, ship, shipped_path
 from anima.design.train import evaluate_design
 from anima.design.viz import design_picture, plot_curves
+from anima.render import write_png
 
 ENVS = ("locomotion-2d", "gap-crosser", "locomotion-3d", "swimmer")
 METHODS = {"transform2act": "Transform2Act", "random-search": "random graph search", "no-gnn": "T2A w/o GNN"}
@@ -80,10 +80,11 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=Path("docs/figures"))
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--ship", action="store_true")
+    parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=ENVS)
     args = parser.parse_args()
     args.figures.mkdir(parents=True, exist_ok=True)
     records, pictures = [], []
-    for env in ENVS:
+    for env in args.envs:
         groups = {label: _runs(args.runs, m, env) for m, label in METHODS.items()}
         groups = {k: v for k, v in groups.items() if v}
         if not groups:
@@ -107,8 +108,11 @@ def main() -> None:
         blank = np.zeros_like(pictures[0])
         rows = [np.concatenate(pictures[i:i + 3] + [blank] * (3 - len(pictures[i:i + 3])), 1)
                 for i in range(0, len(pictures), 3)]
-        write_png(args.figures / f"design_{args.tag}_designs.png", np.concatenate(rows, 0))
-    Path(f"experiments/design_{args.tag}_results.json").write_text(json.dumps(records, indent=1) + "\n")
+        write_png(args.figures / f"design_{args.tag}_designs_{'_'.join(args.envs)}.png", np.concatenate(rows, 0))
+    results = Path(f"experiments/design_{args.tag}_results.json")
+    kept = [r for r in json.loads(results.read_text()) if r["env"] not in args.envs] if results.is_file() else []
+    records = sorted(kept + records, key=lambda r: (ENVS.index(r["env"]), r["method"], r["seed"]))
+    results.write_text(json.dumps(records, indent=1) + "\n")
     print(_table(records))
 
 
