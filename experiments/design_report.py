@@ -32,7 +32,9 @@ METHODS = {"transform2act": "Transform2Act", "random-search": "random graph sear
 
 
 def _runs(root: Path, method: str, env: str) -> list[Path]:
-    return sorted(p for p in root.glob(f"{method}-{env}-s*") if (p / "eval.csv").is_file())
+    """Runs with evaluations (random search: in its member directories)."""
+    return sorted(p for p in root.glob(f"{method}-{env}-s*")
+                  if (p / "eval.csv").is_file() or any(p.glob("member*/eval.csv")))
 
 
 def _evaluate(run: Path, episodes: int) -> dict:
