@@ -1,4 +1,4 @@
-"""Motion data: readers (ASF/AMC, BVH, DeepMimic), the ``Motion`` type, resampling, rotations.
+"""Motion data: readers (ASF/AMC, BVH, DeepMimic, AMP/ASE .npy), the ``Motion`` type, resampling, rotations.
 
 Every ``Motion`` is Z up and in meters. Start with :func:`load_motion`.
 """
