@@ -18,7 +18,7 @@ NOISE_FREE = {"rot_noise_deg": 0.0, "trans_noise_m": 0.0, "depth_scale_sigma": 0
 
 @pytest.fixture(scope="session")
 def walk30(walk):
-    """The shipped walk at 30 fps, first 120 frames (4 s)."""
+    """The shipped walk at 30 fps (86 frames)."""
     return dataclasses.replace(walk.resample(30.0).slice(0, 120), name="02_01")
 
 

@@ -292,8 +292,9 @@ def train(cfg: TrainConfig, data_dir: str | Path, out_dir: str | Path, resume: b
     stats = PoseStats.of(train_seqs)
     val_stats_seqs = val_seqs or train_seqs[:1]
     payloads = {}
-    for task, val_task in zip(build_tasks(cfg, train_seqs, stats), build_tasks(cfg, val_stats_seqs, stats),
-                              strict=True):
+    torch.manual_seed(cfg.seed)  # the initial weights depend on the seed only
+    tasks = build_tasks(cfg, train_seqs, stats)
+    for task, val_task in zip(tasks, build_tasks(cfg, val_stats_seqs, stats), strict=True):
         if only and task.name not in only:
             continue
         budget = 60.0 * cfg.minutes * MODEL_SHARES[task.name]
