@@ -70,8 +70,9 @@ def load_run(run: str | Path, method: str = "transform2act") -> LoadedRun:
         from anima.design.train import final_design
 
         design = final_design(policy, cfg)
-    info = {**info, "iteration": payload["state"]["iteration"], "env_steps": payload["state"]["env_steps"],
-            "train_minutes": round(payload["state"]["elapsed_s"] / 60, 2)}
+    # the summary (random search: over all members) wins over the checkpoint (random search: one member)
+    info = {"iteration": payload["state"]["iteration"], "env_steps": payload["state"]["env_steps"],
+            "train_minutes": round(payload["state"]["elapsed_s"] / 60, 2), **info}
     return LoadedRun(cfg, policy, design, info)
 
 
