@@ -100,7 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("info", help="print a clip's frames, fps, duration, joints, DoFs",
                        epilog="example: anima info 02_01.amc --skeleton 08.asf")
-    p.add_argument("path", nargs="?", help="motion file (.amc, .bvh, DeepMimic .txt); default: shipped CMU walk")
+    p.add_argument("path", nargs="?", help="motion file (.amc, .bvh, .npy, DeepMimic .txt); default: shipped CMU walk")
     p.add_argument("--skeleton", help="ASF for an AMC, or a DeepMimic character file")
     _add_reader_flags(p)
     p.set_defaults(func=cmd_info)
