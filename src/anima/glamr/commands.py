@@ -54,6 +54,10 @@ def _eval(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     seqs = load_split(args.data)
+    if args.split == "val":
+        from anima.glamr.train import split_train_val
+
+        seqs = split_train_val(seqs, args.val_every)[1]
     needs_models = args.model.startswith("glamr") or args.model == "convae"
     models = Models.load(args.run) if needs_models else None
     optim = config_from_args(OptimConfig, args)
@@ -117,6 +121,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, help="folder of sequences")
     p.add_argument("--run", default=None, help="run directory (default: the shipped models)")
     p.add_argument("--model", default="glamr", choices=METHODS)
+    p.add_argument("--split", choices=("all", "val"), default="all",
+                   help="val: only the validation clips held out of a training folder (make choices there)")
+    p.add_argument("--val-every", type=int, default=10, help="the training run's val_every (with --split val)")
     p.add_argument("--samples", type=int, default=1, help="N samples (best of N on occluded frames)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1)
