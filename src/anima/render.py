@@ -1,9 +1,10 @@
 """Headless offscreen rendering of MuJoCo models to frames, MP4 and PNG: the one renderer every layer uses.
 
 The GL backend comes from ``MUJOCO_GL``; when unset, ``import anima`` picks EGL, else OSMesa. A render-only
-model gets a sky gradient and a fine checkered floor from :func:`add_stage`. Shadows cost a second pass:
-on a software rasterizer (llvmpipe, OSMesa) it drops 480x360 rendering from ~70 to ~20-28 frames/s, below
-30, so by default they are drawn only on a hardware GL (``anima replay ... --shadows`` prints the speed).
+model gets a sky gradient and a fine checkered floor from :func:`add_stage`. Shadows cost a second pass
+that, on a software rasterizer (llvmpipe, OSMesa), makes a frame take about twice as long or more and
+drops below 30 frames/s (docs/results/view.md), so by default they are drawn only on a hardware GL;
+``anima replay --png X.png --shadows`` prints the speed.
 Videos are written to a temp file and renamed, so a failed render leaves nothing behind.
 """
 

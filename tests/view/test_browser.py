@@ -43,7 +43,7 @@ def test_body_pixels_hand_example():
     assert body_pixels(image).tolist() == [[False] * 4, [False, False, True, False], [False] * 4, [False] * 4]
 
 
-@pytest.mark.slow  # a browser with a software WebGL: ~15 s on an idle 2-core machine
+@pytest.mark.slow  # a browser with a software WebGL (docs/results/view.md has its timings)
 @pytest.mark.skipif(chromium() is None, reason="chromium not installed (.ci/run installs it)")
 def test_page_shows_the_scene_and_follows_the_frame(walk):
     from anima.view.sources import clip_scene

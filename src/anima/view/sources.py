@@ -206,9 +206,10 @@ def forecast_scene(dataset: str = "humaneva", model: str = "dlow", run: str | No
     layers = [Segments("ground truth", segments(truth, 0.0), (30, 30, 30), thickness=0.025),
               Segments(f"samples ({len(futures)} of K={k})", sample_segments,
                        np.repeat(_palette(len(futures)), len(bones), axis=0), thickness=0.02)]
-    center = np.array([len(futures) * spacing / 2, 0.0, 0.9])
+    row = (len(futures) + 1) * spacing  # ground truth and samples side by side along x
     return Scene(f"{dataset} {model}: {data.test_names[window]} ({spec.t_his} observed frames, then the futures)",
-                 layers, spec.fps, look_at=center, camera_offset=np.array([0.0, -1.2 * len(futures) * spacing, 2.0]))
+                 layers, spec.fps, look_at=np.array([row / 2 - spacing / 2, 0.0, 0.9]),
+                 camera_offset=np.array([-0.15, -0.6, 0.2]) * row)
 
 
 def design_scene(run: str, method: str = "transform2act", seed: int = 0, hold_s: float = 1.0) -> Scene:
