@@ -89,7 +89,7 @@ def _render(args: argparse.Namespace) -> int:
     cfg, policy, _ = load_run(args.run)
     env = ImitationEnv(cfg.env_config())
     episode = run_episode(policy, env)
-    frames = render_episode(cfg.humanoid, Path(cfg.clip).stem, episode, args.out, width=args.width, height=args.height,
+    frames = render_episode(cfg, Path(cfg.clip).stem, episode, args.out, width=args.width, height=args.height,
                             side_offset=args.offset, png=args.png, camera=args.camera, shadows=args.shadows)
     print(f"wrote {args.out}: {frames} frames ({'fell' if episode.fell else 'tracked the whole clip'})")
     return 0

@@ -39,7 +39,8 @@ def portable_clip(clip: str) -> str:
 class ImitateConfig:
     clip: str = option(portable_clip(DEFAULT_CLIP), "motion clip to imitate")
     skeleton: str = option("", "skeleton file for an AMC clip (default: next to it, else CMU subject 08)")
-    humanoid: str = option("cmu08", "humanoid preset")
+    humanoid: str = option("auto", "humanoid preset (auto: cmu08 for CMU ASF/AMC clips, else one built from the "
+                                   "clip's own skeleton)")
     source_fps: float = option(0.0, "capture rate of the clip file (0 = the reader's default)")
     rfc: str = option("implicit", "residual forces: none, implicit or explicit")
     residual_force_scale: float = option(100.0, "newtons per unit of residual action")

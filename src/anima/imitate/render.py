@@ -7,17 +7,28 @@ from pathlib import Path
 import mujoco
 
 from anima.humanoid import HumanoidConfig, build_spec, load_preset
-from anima.imitate.config import ImitateConfig
+from anima.humanoid.presets import humanoid_skeleton
+from anima.imitate.config import ImitateConfig, resolve_clip
 from anima.imitate.evaluate import Episode
+from anima.motion import load_motion
+from anima.motion.skeleton import Skeleton
 from anima.render import Renderer, add_stage, camera_azimuth, render_frames, write_png, write_video
 
 GHOST_RGBA = (0.35, 0.6, 0.95, 0.35)
 
 
+def _skeleton(humanoid: str | ImitateConfig) -> Skeleton:
+    """A preset's skeleton, or a run config's humanoid (``auto`` resolved for its clip)."""
+    if isinstance(humanoid, str):
+        return load_preset(humanoid)
+    clip = load_motion(resolve_clip(humanoid.clip), skeleton=humanoid.skeleton or None)
+    return humanoid_skeleton(humanoid.humanoid, clip)
+
+
 def scene_with_ghost(humanoid: str | ImitateConfig) -> tuple[mujoco.MjModel, int]:
     """A render-only model: the simulated humanoid (a preset name, or a run config's) plus a translucent
     copy (prefix ``ref_``) for the reference. Returns the model and the simulated humanoid's qpos size."""
-    skeleton = load_preset(humanoid if isinstance(humanoid, str) else humanoid.humanoid)
+    skeleton = _skeleton(humanoid)
     spec = build_spec(skeleton, HumanoidConfig(actuators=False))
     nq = spec.compile().nq
     build_spec(skeleton, HumanoidConfig(actuators=False, rgba=GHOST_RGBA, floor=False), prefix="ref_", spec=spec)
@@ -25,12 +36,12 @@ def scene_with_ghost(humanoid: str | ImitateConfig) -> tuple[mujoco.MjModel, int
     return spec.compile(), nq
 
 
-def render_episode(humanoid: str, label: str, episode: Episode, out: str | Path, fps: float = 30.0,
+def render_episode(humanoid: str | ImitateConfig, label: str, episode: Episode, out: str | Path, fps: float = 30.0,
                    width: int = 480, height: int = 360, side_offset: float = 0.0, png: str | Path | None = None,
                    camera: str = "side", shadows: bool | None = None) -> int:
-    """Write the episode of the ``humanoid`` preset as an MP4 (reference shifted ``side_offset`` meters
-    sideways, 0 = overlaid; ``camera``: side, front or track), with ``label`` (the clip name) and the frame
-    counter in the corner."""
+    """Write the episode of the ``humanoid`` (a preset name or a run config) as an MP4 (reference shifted
+    ``side_offset`` meters sideways, 0 = overlaid; ``camera``: side, front or track), with ``label`` (the
+    clip name) and the frame counter in the corner."""
     model, nq = scene_with_ghost(humanoid)
     data = mujoco.MjData(model)
 

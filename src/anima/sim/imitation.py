@@ -54,8 +54,9 @@ import mujoco
 import numpy as np
 
 from anima.config import option
-from anima.humanoid import HumanoidConfig, build_humanoid, load_preset, retarget
+from anima.humanoid import HumanoidConfig, build_humanoid, retarget
 from anima.humanoid.builder import FLOOR_NAME
+from anima.humanoid.presets import humanoid_skeleton
 from anima.motion import load_motion
 from anima.motion.motion import Motion
 from anima.paths import MOCAP_ASSETS
@@ -90,7 +91,8 @@ DEFAULT_SKELETON = str(MOCAP_ASSETS / "08.asf")
 class ImitationConfig:
     clip: str = option(DEFAULT_CLIP, "motion clip (ASF/AMC, BVH, DeepMimic)")
     skeleton: str = option("", "skeleton file for an AMC clip (default: found next to it, else subject 08)")
-    humanoid: str = option("cmu08", "humanoid preset the clip is retargeted onto")
+    humanoid: str = option("auto", "humanoid preset the clip is retargeted onto (auto: cmu08 for CMU ASF/AMC "
+                                   "clips, else a humanoid built from the clip's own skeleton)")
     source_fps: float = option(0.0, "capture rate of the clip file (0 = the reader's: the BVH frame time, CMU "
                                     "AMC 120 Hz or 60 Hz for subjects 87-89)")
     start_frame: int = option(0, "first frame of the clip to use (source frame rate)")
@@ -163,12 +165,14 @@ class ImitationVecEnv:
                  motions: Sequence[Motion] | None = None):
         self.cfg = cfg
         self.num_envs = num_envs
-        skeleton = load_preset(cfg.humanoid)
         if motions is None:
             source = load_motion(cfg.clip, skeleton=cfg.skeleton or None, fps=cfg.source_fps or None)
             if cfg.start_frame or cfg.end_frame:
                 source = source.slice(cfg.start_frame, cfg.end_frame or None)
+            skeleton = humanoid_skeleton(cfg.humanoid, source)
             motions = [retarget(source, skeleton)]
+        else:
+            skeleton = humanoid_skeleton(cfg.humanoid, motions[0])
         hcfg = HumanoidConfig(timestep=1.0 / cfg.sim_hz, actuators=not cfg.stable_pd, gain_scale=cfg.gain_scale)
         self.humanoid = build_humanoid(skeleton, hcfg)
         names = skeleton.names

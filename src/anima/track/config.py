@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from anima.config import option
 from anima.errors import ConfigError
+from anima.humanoid import PRESETS
 from anima.rl import PPOConfig
 from anima.sim.imitation import RFC_MODES, ImitationConfig
 from anima.sim.rewards import RewardConfig
@@ -52,6 +53,8 @@ class TrackConfig:
         problems = []
         if self.rfc not in RFC_MODES:
             problems.append(f"rfc must be one of {RFC_MODES}, not {self.rfc!r}")
+        if self.humanoid not in PRESETS:
+            problems.append(f"humanoid must be a preset {sorted(PRESETS)} (every clip is retargeted onto it)")
         if not 0 < self.hard_negative_rate <= 1 or self.hard_negative_floor <= 0:
             problems.append("hard_negative_rate must be in (0, 1] and hard_negative_floor > 0")
         if problems:
