@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from anima.rl import GaussianMLPPolicy
-from anima.rl.rollout import BatchedEnvFn, SerialSampler
+from anima.rl.rollout import BatchedEnvFn, ParallelSampler, SerialSampler
 from anima.sim import frames
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.track.library import load_library
@@ -113,15 +113,22 @@ class Recorder:
         self.episodes += episodes
 
 
-def test_the_learner_state_reaches_the_env_and_episodes_report_segment_and_failure(motions):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_learner_state_reaches_the_env_and_episodes_report_segment_and_failure(motions, workers):
     env_fn = BatchedEnvFn(functools.partial(ImitationVecEnv, CFG, motions=motions))
-    sampler = SerialSampler(env_fn, num_envs=3, seed=0)
-    env = sampler.runner.env
-    only_clip_1 = (env.segment_clip == 1).astype(float)
-    sampler.learner = Recorder(only_clip_1)
+    env = env_fn(1)
     policy = GaussianMLPPolicy(env.observation_space.shape[0], env.action_space.shape[0], hidden=(8,),
                                value_hidden=(8,), log_std=0.0)
-    ro = sampler.collect(policy, iteration=0, horizon=40)
+    if workers == 1:
+        sampler = SerialSampler(env_fn, num_envs=3, seed=0)
+    else:
+        sampler = ParallelSampler(env_fn, policy, num_workers=workers, envs_per_worker=2, seed=0)
+    only_clip_1 = (env.segment_clip == 1).astype(float)
+    sampler.learner = Recorder(only_clip_1)
+    try:
+        ro = sampler.collect(policy, iteration=0, horizon=40)
+    finally:
+        sampler.close()
     episodes = sampler.learner.episodes
     assert len(episodes) == len(ro.episodes) > 0
     assert {int(e["track/clip"]) for e in episodes} == {1}
