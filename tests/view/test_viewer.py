@@ -143,3 +143,17 @@ def test_policy_scene_arrows_show_the_residual_force():
     assert np.allclose(force.points[0, 0, 0], force.points[0, 0, 1])  # no force before the first step
     lengths = np.linalg.norm(force.points[1:, 0, 1] - force.points[1:, 0, 0], axis=-1)
     assert np.allclose(lengths, np.sqrt(3) * 100 * sources.FORCE_ARROW_M_PER_N, rtol=0.02)
+
+
+@pytest.mark.slow  # loads torch, the eth test split and the shipped checkpoint
+def test_traj_scene_reveals_paths_frame_by_frame(data_dir):
+    scene = sources.traj_scene("eth", samples=3)
+    observed, truth, predictions, people = scene.layers
+    assert scene.frames == 20 and scene.fps == 2.5
+    n = len(people.points[0])
+    assert predictions.points.shape[1] == 3 * n * 12 and truth.points.shape[1] == n * 12
+    assert np.allclose(np.ptp(observed.points[0], axis=1), 0)  # frame 0: no observed step drawn yet
+    assert not np.allclose(np.ptp(observed.points[7], axis=1), 0)
+    assert np.allclose(np.ptp(predictions.points[7], axis=1), 0)  # predictions start after the 8th frame
+    assert not np.allclose(np.ptp(predictions.points[19], axis=1), 0)
+    assert np.allclose(truth.points[19, 11::12, 1, :2], people.points[19, :, 0, :2])  # poles at the true end

@@ -80,5 +80,5 @@ def register(sub: argparse._SubParsersAction) -> None:
                             "steps when it needs a registration", epilog="example: anima data fetch cmu_rfc")
     q.add_argument("name", help="dataset name (anima data list)")
     q.add_argument("--to", type=Path, default=None, help="data root to fetch into (default: the current one)")
-    q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-progress", action="store_true", help="no download progress bar")
     q.set_defaults(func=_fetch)

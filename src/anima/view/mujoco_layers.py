@@ -59,15 +59,16 @@ def body_layers(model: mujoco.MjModel, frames: int, set_state: Callable[[mujoco.
     """One :class:`Bodies` layer per group {name: (geom ids, opacity)}, posed at every frame after
     ``set_state(data, t)`` has set the qpos (kinematics are run here). Shows a progress bar."""
     data = mujoco.MjData(model)
-    drawn = {name: [g for g in geoms if geom_mesh(model, g) is not None] for name, (geoms, _) in groups.items()}
-    ids = {name: np.array(geoms, dtype=int) for name, geoms in drawn.items()}
+    meshes = {name: {g: mesh for g in geoms if (mesh := geom_mesh(model, g)) is not None}
+              for name, (geoms, _) in groups.items()}
+    ids = {name: np.array(list(drawn), dtype=int) for name, drawn in meshes.items()}
     poses = {name: np.empty((frames, len(g), 7)) for name, g in ids.items()}
     for t in tqdm(range(frames), desc=desc, unit="frame", leave=False):
         set_state(data, t)
         mujoco.mj_kinematics(model, data)
         for name, g in ids.items():
             poses[name][t] = geom_poses(model, data, g)
-    return [Bodies(name, [geom_mesh(model, g) for g in ids[name]], np.array([geom_color(model, g) for g in ids[name]]),
+    return [Bodies(name, list(meshes[name].values()), np.array([geom_color(model, g) for g in ids[name]]),
                    poses[name], opacity=groups[name][1]) for name in groups]
 
 

@@ -131,6 +131,11 @@ def revealed_polylines(paths: np.ndarray, upto: np.ndarray) -> np.ndarray:
     return np.array(frames)
 
 
+def _lift(xy: np.ndarray, height: float = 0.02) -> np.ndarray:
+    """Ground-plane points [..., 2] -> [..., 3] just above the ground."""
+    return np.concatenate([xy, np.full((*xy.shape[:-1], 1), height)], axis=-1)
+
+
 def traj_scene(scene: str, run: Path | None = None, samples: int = 20, window: int = 0, seed: int = 0) -> Scene:
     """One test window of an ETH/UCY scene: observed paths, the true future, ``samples`` predictions per agent
     (AgentFormer, :func:`anima.traj.inference.load_forecast`), and the people as poles, frame by frame."""
@@ -151,17 +156,16 @@ def traj_scene(scene: str, run: Path | None = None, samples: int = 20, window: i
     with torch.no_grad():
         pred = load_forecast(resolve_checkpoint(run, scene), seed=seed)(batch.obs, batch.valid, samples)[:, 0].numpy()
     n, obs_len, pred_len = w.num_agents, w.obs.shape[1], w.fut.shape[1]
-    lift = lambda xy: np.concatenate([xy, np.full((*xy.shape[:-1], 1), 0.02)], axis=-1)  # noqa: E731
     frames = obs_len + pred_len
     t = np.arange(frames)
     colors = _palette(n)
-    past = revealed_polylines(lift(w.obs), t)
-    future_paths = lift(np.concatenate([w.obs[:, -1:], w.fut], axis=1))  # starts where the past ends
+    past = revealed_polylines(_lift(w.obs), t)
+    future_paths = _lift(np.concatenate([w.obs[:, -1:], w.fut], axis=1))  # starts where the past ends
     future = revealed_polylines(future_paths, t - obs_len + 1)
-    predicted = lift(np.concatenate([np.broadcast_to(w.obs[None, :, -1:], (samples, n, 1, 2)), pred], axis=2))
+    predicted = _lift(np.concatenate([np.broadcast_to(w.obs[None, :, -1:], (samples, n, 1, 2)), pred], axis=2))
     predictions = revealed_polylines(predicted.reshape(samples * n, pred_len + 1, 3), t - obs_len + 1)
     where = np.concatenate([w.obs, w.fut], axis=1)  # [N, frames, 2]
-    poles = np.stack([lift(where), lift(where) + np.array([0, 0, 1.6])], axis=2).transpose(1, 0, 2, 3)
+    poles = np.stack([_lift(where), _lift(where) + np.array([0, 0, 1.6])], axis=2).transpose(1, 0, 2, 3)
     layers = [Segments("observed", past, np.repeat(colors, obs_len - 1, axis=0), thickness=0.05),
               Segments("ground truth", future, np.repeat(colors, pred_len, axis=0), thickness=0.05),
               Segments(f"predictions (K={samples})", predictions, np.tile(np.repeat(colors, pred_len, axis=0),
