@@ -164,7 +164,8 @@ def _retarget_by_rotations(motion: Motion, target: Skeleton, mapping: dict[str, 
     if missing:
         raise RetargetError(f"cannot map target joints {missing}: no mapped source bone moves them "
                             f"(map: {mapping}); pass a joint map file")
-    root_quat, angles = solve_directions(target, segments, _initial_root(target, segments, motion.root_quat))
+    initial = _initial_root(target, segments, src_rot[:, src_of[0]])
+    root_quat, angles = solve_directions(target, segments, initial)
     if leaves:
         _leaf_rotations(motion, target, src_of, src_rot, leaves, target_roles, angles)
     root_pos = src_pos[:, src_of[0]] * ratio
@@ -251,13 +252,15 @@ def _hinged_joints_seen(target: Skeleton, segments: list[Segment]) -> set[int]:
 
 
 def _initial_root(target: Skeleton, segments: list[Segment], fallback: np.ndarray) -> np.ndarray:
-    """The root orientation that best points the root's own segments (Kabsch), if they span a plane."""
-    rest = _rest_world(Skeleton((replace(target.joints[0], rest_quat=np.array([1.0, 0, 0, 0])),
-                                 *target.joints[1:]), target.name))[0]
-    own = [s for s in segments if s.start == 0 and s.stop != END]
+    """The root orientation that best points the segments starting at or on the root body (Kabsch, with
+    their rest-pose vectors), if they span a plane; the solver refines it."""
+    root_frame = replace(target.joints[0], rest_quat=np.array([1.0, 0.0, 0.0, 0.0]))
+    rest = _rest_world(Skeleton((root_frame, *target.joints[1:]), target.name))[0]
+    own = [s for s in segments if s.stop != END and (s.start == 0 or _rigid(target, 0, s.start))]
     if len(own) < 2:
         return fallback
-    local = np.stack([rest[s.stop] / np.linalg.norm(rest[s.stop]) for s in own])
+    local = np.stack([rest[s.stop] - rest[s.start] for s in own])
+    local /= np.linalg.norm(local, axis=1, keepdims=True)
     if np.linalg.matrix_rank(local, tol=1e-3) < 2:
         return fallback
     return kabsch(local, np.stack([s.direction for s in own], axis=1))
