@@ -33,8 +33,8 @@ humanoid faces):
 
 Episodes start at a random reference frame (reference-state initialization; over a library, a sampling
 segment is drawn first, with weights the learner may set per iteration: :meth:`set_learner_state`) and
-end (``terminated``) when a body other than the feet touches the floor while its reference bone is higher than
-``contact_allowance`` (a fall; contact sensors floor-vs-body), when the mean joint position error exceeds
+end (``terminated``) when a body other than the feet touches the floor while its reference bone is higher
+than ``contact_allowance`` (a fall; contact sensors floor-vs-body), when the mean joint position error exceeds
 ``max_joint_error``, when the root drops ``fall_height`` below the clip's lowest root height, when the
 simulation blows up (``info["sim_unstable"]``), or when a non-cyclic clip reaches its last frame
 (``info["clip_end"]``: nothing follows, so no value is bootstrapped past the clip). Cyclic clips loop
@@ -155,8 +155,8 @@ class ImitationVecEnv:
     """N imitation envs sharing one model; the batched-env protocol of :class:`anima.rl.rollout.BatchedEnvFn`.
 
     ``motions``: a library of clips already on ``cfg.humanoid``'s skeleton (``cfg.clip`` is then unused).
-    Episode records of a rollout carry ``track/segment`` (the sampling segment the episode started in) and
-    ``track/failed`` (it ended before its clip did).
+    Episode records of a rollout carry ``track/clip``, ``track/segment`` (the sampling segment the episode
+    started in) and ``track/failed`` (it ended before its clip did), for the learner's sampling weights.
     """
 
     episode_info_keys = ("track/clip", "track/segment", "track/failed")
