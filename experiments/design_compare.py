@@ -73,7 +73,7 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=131_072, help="env steps per run (all methods)")
     parser.add_argument("--batch", type=int, default=8192, help="env steps per PPO iteration")
     parser.add_argument("--population", type=int, default=16, help="random-search designs")
-    parser.add_argument("--eval-every", type=int, default=5)
+    parser.add_argument("--eval-every", type=int, default=4, help="iterations between evaluations (4 curve points)")
     parser.add_argument("--eval-episodes", type=int, default=2)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=ENVS)
