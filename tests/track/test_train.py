@@ -88,3 +88,20 @@ def test_kill_minus_nine_then_resume(clip_dir, tmp_path):
     assert out.returncode == 0, out.stderr
     resumed = load_checkpoint(run / "checkpoint.pt")
     assert resumed["state"]["iteration"] == saved + 1 and "hard_negative" in resumed["extra"]
+
+
+def test_per_category_summary_on_a_hand_example(tmp_path):
+    from anima.track.evaluate import by_category, read_categories
+
+    manifest = tmp_path / "manifest.csv"
+    manifest.write_text("file,clip,category\na.amc,a,walk\nb.amc,b,walk\nc.amc,c,jump\n")
+    per_clip = [{"name": "a", "success": True, "mpjpe_mm": 20.0, "tracked_frames": 30},
+                {"name": "b", "success": False, "mpjpe_mm": 50.0, "tracked_frames": 10},
+                {"name": "c", "success": True, "mpjpe_mm": 40.0, "tracked_frames": 5},
+                {"name": "d", "success": False, "mpjpe_mm": 90.0, "tracked_frames": 5}]
+    out = by_category(per_clip, read_categories(manifest))
+    assert out["walk"] == {"clips": 2, "success_rate": 0.5, "mpjpe_mm": 27.5}  # (20*30 + 50*10) / 40
+    assert out["jump"]["success_rate"] == 1.0 and out["other"]["clips"] == 1
+    (tmp_path / "bad.csv").write_text("name,kind\na,walk\n")
+    with pytest.raises(ValueError, match=r"bad\.csv:1: needs the columns"):
+        read_categories(tmp_path / "bad.csv")

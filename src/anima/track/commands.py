@@ -45,7 +45,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from anima.track.evaluate import evaluate_tracker
+    from anima.track.evaluate import by_category, evaluate_tracker, read_categories
     from anima.track.library import load_library
     from anima.track.runs import load_tracker
 
@@ -55,11 +55,13 @@ def _eval(args: argparse.Namespace) -> int:
     metrics = {"run": str(args.run), "iterations": state.get("iteration"),
                "train_minutes": round(state.get("elapsed_s", 0.0) / 60, 2),
                **evaluate_tracker(cfg, policy, library)}
+    if args.categories:
+        metrics["per_category"] = by_category(metrics["per_clip"], read_categories(args.categories))
     if args.json:
         print(json.dumps(metrics))
         return 0
     for key, value in metrics.items():
-        if key != "per_clip":
+        if key not in ("per_clip", "per_category"):
             print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
     for clip in metrics["per_clip"]:
         print(f"  {clip['name']}: {clip['frames']} frames, {'success' if clip['success'] else 'FAIL'}, "
@@ -111,6 +113,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run", help="run directory, checkpoint or shipped tracker name")
     p.add_argument("--clips", nargs="+", required=True, help="clip files, folders, globs or list files")
     p.add_argument("--strict", action="store_true", help="a clip that fails to load is an error")
+    p.add_argument("--categories", default=None, help="CSV with clip and category columns (e.g. the dataset's "
+                                                        "manifest.csv): adds per_category")
     p.add_argument("--json", action="store_true", help="one JSON object")
     _library_flags(p)
     p.set_defaults(func=_eval)

@@ -12,8 +12,12 @@ which the policy tracked at least ``recovery_seconds`` (or the rest of the clip)
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 
+from anima.errors import MalformedFileError
 from anima.imitate.evaluate import Episode, run_episode
 from anima.metrics.imitation import acceleration_error_mm, imitation_success, mpjpe_global_mm, mpjpe_mm
 from anima.rl import GaussianMLPPolicy
@@ -41,6 +45,26 @@ def resets_and_recoveries(policy: GaussianMLPPolicy, env: ImitationEnv, clip: in
         resets += 1
         start += max(tracked, 1)
     return resets, recoveries
+
+
+def read_categories(path: str | Path) -> dict[str, str]:
+    """Clip name -> motion category from a CSV with ``clip`` and ``category`` columns (a dataset manifest)."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if not {"clip", "category"} <= set(reader.fieldnames or ()):
+            raise MalformedFileError(path, "needs the columns clip and category", line=1)
+        return {row["clip"]: row["category"] for row in reader}
+
+
+def by_category(per_clip: list[dict], categories: dict[str, str]) -> dict[str, dict]:
+    """Success rate and MPJPE (weighted by tracked frames) per category; unlisted clips are ``other``."""
+    groups: dict[str, list[dict]] = {}
+    for clip in per_clip:
+        groups.setdefault(categories.get(clip["name"], "other"), []).append(clip)
+    return {name: {"clips": len(clips), "success_rate": float(np.mean([c["success"] for c in clips])),
+                   "mpjpe_mm": float(np.average([c["mpjpe_mm"] for c in clips],
+                                                weights=[c["tracked_frames"] for c in clips]))}
+            for name, clips in sorted(groups.items())}
 
 
 def evaluate_tracker(cfg: TrackConfig, policy: GaussianMLPPolicy, library: Library,
