@@ -37,7 +37,8 @@ while python3 -c "import sys; sys.exit(0 if $(trained) < $budget else 1)"; do
   nice -n 19 anima track train --clips "$RUN/train.txt" --out "$RUN" --resume --minutes "$next" "$@"
   for split in val test; do
     list="$RUN/$split.txt"; [ "$split" = test ] && list="$SPLITS/test.txt"
-    nice -n 19 anima track eval "$RUN" --clips "$list" --json > "$RUN/eval-$split.json.tmp"
+    nice -n 19 anima track eval "$RUN" --clips "$list" --categories "$SPLITS/../manifest.csv" --json \
+      > "$RUN/eval-$split.json.tmp"
     python3 -c "
 import json; m = json.load(open('$RUN/eval-$split.json.tmp'))
 row = {k: m[k] for k in ('train_minutes', 'iterations', 'clips', 'success_rate', 'mpjpe_mm', 'mpjpe_global_mm',
