@@ -42,6 +42,7 @@ def test_smoke_train_then_eval_prints_one_json_object(clip_dir, tmp_path, capsys
     assert metrics["per_clip"][0]["name"] == "walk_a" and metrics["frames"] == metrics["per_clip"][0]["frames"]
 
 
+@pytest.mark.slow
 def test_resume_continues_exactly_with_the_sampling_weights(clip_dir, tmp_path):
     straight, split = tmp_path / "straight", tmp_path / "split"
     train_tracker(_config(clip_dir, tmp_path, 3), straight)
