@@ -34,9 +34,6 @@ import yaml
 from anima.errors import MalformedFileError
 from anima.motion.skeleton import Skeleton
 
-SIDED_PARTS = ("hip", "knee", "ankle", "toe", "clavicle", "shoulder", "elbow", "wrist", "hand")
-SPINE_ROLES = ("pelvis", "spine", "spine1", "chest", "neck", "neck1", "head")
-
 
 def _sided(table: dict[str, str], left: str, right: str) -> dict[str, str]:
     """Role table for both sides from one side's names with ``{s}`` for the side marker."""
@@ -286,8 +283,8 @@ def joint_map_between(source: Skeleton, target: Skeleton) -> tuple[dict[str, str
 
 def format_map(mapping: dict[str, str], src: RoleMatch | None, dst: RoleMatch | None, target: Skeleton) -> str:
     """The joint map as aligned text lines: target joint, role, source joint (or ``-``)."""
-    lines = [f"joint map ({'source ' + src.method if src else 'map file'} -> target "
-             f"{dst.method if dst else ''}):".replace(" )", ")")]
+    how = f"source {src.method} -> target {dst.method}" if src and dst else "map file"
+    lines = [f"joint map ({how}):"]
     for joint in target.names:
         role = dst.role_of(joint) if dst else None
         lines.append(f"  {joint:<14} {role or '':<12} <- {mapping.get(joint, '-')}")

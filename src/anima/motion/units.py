@@ -13,7 +13,6 @@ import numpy as np
 # meters per file unit
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.056444}
 TYPICAL_HEIGHT_M = 1.7
-PLAUSIBLE_HEIGHT_M = (1.4, 2.1)
 
 
 def unit_scale(name: str) -> float:
