@@ -43,6 +43,10 @@ class Browser:
             time.sleep(0.2)
         self._ws = connect(pages[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout_s)
         self._id = 0
+        # without an enabled, front page some Chromium builds refuse screenshots ("Not attached to an
+        # active page")
+        self.call("Page.enable")
+        self.call("Page.bringToFront")
 
     def _devtools_port(self, timeout_s: float) -> int:
         deadline = time.monotonic() + timeout_s
@@ -64,8 +68,15 @@ class Browser:
                     raise RuntimeError(f"{method}: {message['error']}")
                 return message["result"]
 
-    def open(self, url: str) -> None:
+    def open(self, url: str, timeout_s: float = 30.0) -> None:
+        """Navigate and wait for the page's load event (a screenshot before it fails: no active page)."""
         self.call("Page.navigate", url=url)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            message = json.loads(self._ws.recv(timeout=max(deadline - time.monotonic(), 0.1)))
+            if message.get("method") == "Page.loadEventFired":
+                return
+        raise RuntimeError(f"{url}: the page did not load within {timeout_s:.0f} s")
 
     def screenshot(self) -> np.ndarray:
         from PIL import Image
