@@ -72,6 +72,22 @@ def batch_round(physics: BatchPhysics, states: dict[str, np.ndarray], substeps: 
     return states["qpos"].shape[0] * physics.num_worlds / elapsed
 
 
+def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int) -> tuple[float, ...]:
+    """Medians over alternating rounds: env rate, raw bound, ``mujoco.batch`` alone, and the median of the
+    per-round env / raw ratios."""
+    datas = [mujoco.MjData(env.model) for _ in range(env.num_envs)]
+    rng = np.random.default_rng(0)
+    env_round(env, 20, rng)  # warm-up
+    env_rates, raw_rates, batch_rates = [], [], []
+    for _ in range(rounds):
+        rate, states = env_round(env, steps, rng)
+        env_rates.append(rate)
+        raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas))
+        batch_rates.append(batch_round(backend, states, env.cfg.substeps))
+    ratio = float(np.median(np.array(env_rates) / np.array(raw_rates)))
+    return (*(float(np.median(x)) for x in (env_rates, raw_rates, batch_rates)), ratio)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, default=32, help="worlds batched in one process")
@@ -80,24 +96,13 @@ def main() -> None:
     ap.add_argument("--rfc", default="implicit")
     args = ap.parse_args()
     env = ImitationVecEnv(ImitationConfig(rfc=args.rfc), args.envs)
-    datas = [mujoco.MjData(env.model) for _ in range(args.envs)]
-    backend = BatchPhysics(env.model, args.envs)
-    rng = np.random.default_rng(0)
-    env_round(env, 20, rng)  # warm-up
-    env_rates, raw_rates, batch_rates = [], [], []
-    for _ in range(args.rounds):
-        rate, states = env_round(env, args.steps, rng)
-        env_rates.append(rate)
-        raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas))
-        batch_rates.append(batch_round(backend, states, env.cfg.substeps))
-    ratios = np.array(env_rates) / np.array(raw_rates)
-    e, r, b = (float(np.median(x)) for x in (env_rates, raw_rates, batch_rates))
+    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs), args.rounds, args.steps)
     print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {env.cfg.substeps} substeps of "
           f"dt {env.model.opt.timestep:.5f}, {args.envs} worlds, rfc={args.rfc}", flush=True)
     print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
     print(f"mujoco.batch alone (same states): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
-    print(f"ratio: {float(np.median(ratios)):.3f}")
+    print(f"ratio: {ratio:.3f}")
 
 
 if __name__ == "__main__":

@@ -14,11 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-import mujoco
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).parent))
-from env_throughput import batch_round, env_round, raw_round
+from env_throughput import measure
 
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import BatchPhysics
@@ -39,25 +36,14 @@ def main() -> None:
     cfg = ImitationConfig(rfc=args.rfc, observation="tracking", phase_obs=False, segment_seconds=2.0,
                           future_frames=tuple(int(k) for k in args.future.split(",")))
     env = ImitationVecEnv(cfg, args.envs, library.motions)
-    datas = [mujoco.MjData(env.model) for _ in range(args.envs)]
-    backend = BatchPhysics(env.model, args.envs, velocities=True)
-    rng = np.random.default_rng(0)
-    env_round(env, 20, rng)  # warm-up
-    env_rates, raw_rates, batch_rates = [], [], []
-    for _ in range(args.rounds):
-        rate, states = env_round(env, args.steps, rng)
-        env_rates.append(rate)
-        raw_rates.append(raw_round(env.model, states, cfg.substeps, datas))
-        batch_rates.append(batch_round(backend, states, cfg.substeps))
-    ratios = np.array(env_rates) / np.array(raw_rates)
-    e, r, b = (float(np.median(x)) for x in (env_rates, raw_rates, batch_rates))
+    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs, velocities=True), args.rounds, args.steps)
     print(f"library: {len(library.motions)} clips, {library.frames} frames at 30 Hz, {len(library.skipped)} skipped; "
           f"observation {env.observation_space.shape[0]} numbers (future frames {args.future})", flush=True)
     print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {cfg.substeps} substeps, {args.envs} worlds")
     print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
     print(f"mujoco.batch alone (same states, velocity stage): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"tracking env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
-    print(f"ratio: {float(np.median(ratios)):.3f}")
+    print(f"ratio: {ratio:.3f}")
 
 
 if __name__ == "__main__":
