@@ -17,9 +17,11 @@ COMMAND_MODULES = (
     "anima.imitate.commands",  # imitate, evaluate, render, plot, pretrained
     "anima.track.commands",  # track train/eval/render
     "anima.forecast.commands",  # forecast train/eval/sample
+    "anima.synthesize.commands",  # synthesize train/eval/splits
     "anima.traj.commands",  # traj train/eval/plot
     "anima.design.commands",  # design train/evaluate/render/export
     "anima.glamr.commands",  # glamr make-data/train/eval/run
+    "anima.ego.commands",  # ego render/train/eval/run
     "anima.datasets.commands",  # data list/fetch
     "anima.view.commands",  # view
 )

@@ -1,0 +1,129 @@
+"""``anima ego render | train | eval | run``: egocentric pose from a head camera (thesis ch. 4 and 7).
+
+Only parsing lives here; torch, mujoco and OpenCV are imported inside the command functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _render(args: argparse.Namespace) -> int:
+    from anima.config import config_from_args
+    from anima.ego.config import RenderConfig
+    from anima.ego.dataset import make_dataset
+
+    cfg = config_from_args(RenderConfig, args)
+    written = make_dataset(args.clips, args.out, seed=args.seed, cfg=cfg)
+    print(f"wrote {len(written)} sequences to {args.out} (schema: `anima ego render --help`, index.json)")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from anima.config import config_from_args
+    from anima.ego.config import TrainConfig
+    from anima.ego.posereg import train
+
+    extra = {}
+    saved = Path(args.out) / "config.json"
+    if args.resume and saved.is_file():  # continue with the run's own settings unless a flag overrides one
+        extra = json.loads(saved.read_text())
+    cfg = config_from_args(TrainConfig, args, extra=extra)
+    print(f"ego train posereg: {cfg} -> {args.out}", flush=True)
+
+    def progress(rec: dict) -> None:
+        print(f"step {rec['step']}: train {rec['train_loss']:.4f} val {rec['val_loss']:.4f} "
+              f"(best {rec['best_val']:.4f}) {rec['seconds']:.0f} s", flush=True)
+
+    payload = train(cfg, args.data, args.out, resume=args.resume, progress=progress)
+    print(f"posereg: {payload['step']} steps, {payload['seconds']:.0f} CPU s, best validation loss "
+          f"{payload['best_val']:.4f} at step {payload['best_step']}")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.ego.dataset import load_folder
+    from anima.ego.posereg import evaluate, load_model
+
+    torch.set_num_threads(args.threads)
+    model = load_model(args.run)
+    res = evaluate(model, load_folder(args.data))
+    out = {**res["metrics"], "sequences": res["sequences"], "frames": res["frames"], "method": args.method,
+           "task": args.task, "run": str(args.run or "shipped")}
+    if args.per_sequence:
+        out["per_sequence"] = res["per_sequence"]
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key, val in out.items():
+            print(f"  {key:14s} {val:.4f}" if isinstance(val, float) else f"  {key:14s} {val}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.ego.posereg import load_model
+    from anima.ego.viz import run_video
+
+    torch.set_num_threads(args.threads)
+    info = run_video(load_model(args.run), args.video, args.output)
+    print(f"wrote {args.output}: {info['frames']} frames; estimation loop (flow + encoder) "
+          f"{info['loop_fps']:.0f} frames/s on {args.threads} thread(s)")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from anima.config import add_config_flags
+    from anima.ego.config import METHODS, TASKS, RenderConfig, TrainConfig
+    from anima.ego.dataset import __doc__ as schema
+
+    top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
+    sub = top.add_subparsers(dest="ego_command", metavar="ACTION")
+    top.set_defaults(func=lambda a: (top.print_help(), 2)[1])
+
+    p = sub.add_parser("render", help="mocap clips -> head-camera sequences (frames, flow, GT states) + mp4",
+                       description=schema, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example: anima ego render --clips ../shared/data/mocap/cmu_amc_large/splits/train.txt "
+                              "--max-clips 60 --out runs/ego/data/cross/train")
+    p.add_argument("--clips", nargs="+", required=True, help="clip list files (one path per line), folders or clips")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="clip subset, chaining order and scenes")
+    add_config_flags(p, RenderConfig)
+    p.set_defaults(func=_render)
+
+    p = sub.add_parser("train", help="train PoseReg (flow -> CNN -> BiLSTM -> per-frame state)",
+                       epilog="example: anima ego train --task estimate --method posereg "
+                              "--data runs/ego/data/cross/train --out runs/ego_posereg --minutes 10")
+    p.add_argument("--task", choices=TASKS, default="estimate")
+    p.add_argument("--method", choices=METHODS, default="posereg")
+    p.add_argument("--data", required=True, help="folder of training sequences (validation is carved from it)")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    add_config_flags(p, TrainConfig)
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser("eval", help="E_pose, E_vel, A_accl (digest §7.4), averaged over sequences",
+                       epilog="example: anima ego eval --data runs/ego/data/cross/test --task estimate "
+                              "--method posereg")
+    p.add_argument("--data", required=True, help="folder of sequences")
+    p.add_argument("--task", choices=TASKS, default="estimate")
+    p.add_argument("--method", choices=METHODS, default="posereg")
+    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--per-sequence", action="store_true", help="also give each sequence's metrics")
+    p.set_defaults(func=_eval)
+
+    p = sub.add_parser("run", help="a head-camera video -> the estimated body beside it (mp4)",
+                       epilog="example: anima ego run runs/ego/data/cross/test/headcam/07_00.mp4 -o est.mp4 "
+                              "(the input must match the virtual camera: square, the model's size, 30 fps)")
+    p.add_argument("video", help="head-camera mp4: square frames of the model's size, 30 fps")
+    p.add_argument("-o", "--output", required=True, help="output .mp4")
+    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
+    p.add_argument("--threads", type=int, default=1)
+    p.set_defaults(func=_run)

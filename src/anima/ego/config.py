@@ -1,0 +1,60 @@
+"""The configs of ``anima ego``: rendering the head-camera data and training PoseReg. No heavy imports."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from anima.config import option
+from anima.errors import ConfigError
+
+TASKS = ("estimate",)
+"""``--task`` values built so far (forecasting comes with the estimation policy, part 2)."""
+METHODS = ("posereg",)
+"""``--method`` values built so far (egopose and vgail need the universal tracker, part 2)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderConfig:
+    """What ``anima ego render`` makes of a clip list (see :mod:`anima.ego.dataset`)."""
+
+    size: int = option(64, "head-camera image size, pixels (square, 64-128)")
+    chain: int = option(3, "clips of one subject chained into one unsegmented take")
+    blend: int = option(10, "frames cross-faded at each seam between chained clips")
+    max_clips: int | None = option(None, "use at most this many clips (a seeded random subset)")
+    tail: float = option(0.0, "cut each take at (1 - tail) of its frames into OUT/train and OUT/test (0: no cut)")
+    boxes: int = option(5, "textured boxes per scene")
+    walls: int = option(2, "textured walls per scene")
+    preview: bool = option(True, "also write per sequence an mp4 preview (frames beside flow) and the head-camera mp4")
+
+    def __post_init__(self) -> None:
+        if not 64 <= self.size <= 128:
+            raise ConfigError(f"size {self.size}: the head camera renders 64 to 128 pixels")
+        if self.chain < 1 or self.blend < 1 or not 0.0 <= self.tail < 1.0:
+            raise ConfigError("chain >= 1, blend >= 1 and 0 <= tail < 1 are required")
+        if self.max_clips is not None and self.max_clips < 1:
+            raise ConfigError("max_clips must be >= 1")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything ``anima ego train --method posereg`` needs."""
+
+    seed: int = option(0, "random seed (initialization, window sampling)")
+    minutes: float = option(10.0, "training CPU minutes (process time, so a busy machine does not shrink it)")
+    max_steps: int | None = option(None, "also stop after this many optimizer steps (tests, fixed budgets)")
+    steps_per_round: int = option(50, "optimizer steps between a validation check and a checkpoint")
+    val_every: int = option(5, "every n-th training sequence (sorted by name) is held out for validation")
+    window: int = option(60, "training window, frames (2 s at 30 fps)")
+    batch_size: int = option(8, "windows per step")
+    lr: float = option(1e-3, "Adam learning rate")
+    weight_decay: float = option(1e-5, "Adam weight decay")
+    grad_clip: float = option(5.0, "gradient-norm clip")
+    feature: int = option(128, "per-frame flow feature size (psi_t)")
+    hidden: int = option(64, "LSTM hidden size per direction (phi_t = 2 * hidden)")
+    threads: int = option(1, "torch CPU threads")
+
+    def __post_init__(self) -> None:
+        if self.minutes <= 0 or self.steps_per_round < 1 or self.batch_size < 1 or self.val_every < 2:
+            raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1 and val_every >= 2 are required")
+        if self.window < 4:
+            raise ConfigError("window must be at least 4 frames")
