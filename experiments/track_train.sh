@@ -6,7 +6,7 @@
 #   experiments/track_train.sh [RUN] [extra `anima track train` flags...]
 #
 # Env: HOURS (total training budget, default 4), CHUNK_MIN (minutes between evaluations, default 30),
-# DATA (default ../shared/data). Ablations at equal steps: RUN=runs/tracker-rfc-none ... --rfc none;
+# DATA (default ../shared/data), NICE (niceness of the jobs, default 0). Ablations at equal steps: RUN=runs/tracker-rfc-none ... --rfc none;
 # RUN=runs/tracker-k1 ... --future-frames 1 (same HOURS).
 #
 # Data discipline: training clips are the train split minus a validation carve (every 10th train clip,
@@ -34,10 +34,10 @@ print(round(load_checkpoint(p)['state']['elapsed_s'] / 60, 1) if p.is_file() els
 
 while python3 -c "import sys; sys.exit(0 if $(trained) < $budget else 1)"; do
   next=$(python3 -c "print(min($(trained) + $CHUNK_MIN, $budget))")
-  nice -n 19 anima track train --clips "$RUN/train.txt" --out "$RUN" --resume --minutes "$next" "$@"
+  nice -n "${NICE:-0}" anima track train --clips "$RUN/train.txt" --out "$RUN" --resume --minutes "$next" "$@"
   for split in val test; do
     list="$RUN/$split.txt"; [ "$split" = test ] && list="$SPLITS/test.txt"
-    nice -n 19 anima track eval "$RUN" --clips "$list" --categories "$SPLITS/../manifest.csv" --json \
+    nice -n "${NICE:-0}" anima track eval "$RUN" --clips "$list" --categories "$SPLITS/../manifest.csv" --json \
       > "$RUN/eval-$split.json.tmp"
     python3 -c "
 import json; m = json.load(open('$RUN/eval-$split.json.tmp'))

@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 import torch
 
-from anima.checkpoint import load_checkpoint
+from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.cli import main
+from anima.errors import CheckpointError
 from anima.track.config import TrackConfig
+from anima.track.runs import load_tracker, ship_tracker
 from anima.track.train import train_tracker
 
 TINY = {"steps_per_iteration": 128, "num_workers": 1, "envs_per_worker": 4, "epochs": 1, "minibatch_size": 64,
@@ -40,6 +42,35 @@ def test_smoke_train_then_eval_prints_one_json_object(clip_dir, tmp_path, capsys
     assert set(metrics) >= EVAL_KEYS and metrics["clips"] == 1
     assert set(metrics["per_clip"][0]) >= {"name", "frames", "success", "mpjpe_mm"}
     assert metrics["per_clip"][0]["name"] == "walk_a" and metrics["frames"] == metrics["per_clip"][0]["frames"]
+    _check_shipped_copy(run, tmp_path)
+
+
+def _check_shipped_copy(run, tmp_path) -> None:
+    """The shipped file acts like its run (float16 weights: tiny differences, not a different policy), is
+    much smaller, and keeps the normalizer in float32."""
+    shipped = ship_tracker(run, tmp_path / "tracker.pt", info={"picked_on": "val"})
+    cfg_run, policy_run, _ = load_tracker(run)
+    cfg_ship, policy_ship, state = load_tracker(shipped)
+    assert cfg_ship == cfg_run and state["iteration"] == 2
+    assert shipped.stat().st_size < 0.7 * (run / "checkpoint.pt").stat().st_size
+    obs = torch.randn(16, policy_run.obs_dim)
+    with torch.no_grad():
+        a_run, a_ship = policy_run.mean_action(obs), policy_ship.mean_action(obs)
+        other = policy_run.mean_action(obs.flip(0))
+    assert torch.allclose(a_run, a_ship, atol=2e-3 * float(a_run.abs().max()) + 1e-6)
+    assert not torch.allclose(a_run, other)  # the comparison can fail: actions depend on the input
+    payload = load_checkpoint(shipped)
+    assert "optimizer" not in payload
+    assert payload["policy"]["normalizer.mean"].dtype == payload["policy"]["normalizer.inv_std"].dtype == torch.float32
+    assert payload["policy"]["actor.0.weight"].dtype == torch.float16
+    with pytest.raises(CheckpointError, match="not a tracker checkpoint"):
+        ship_tracker(_foreign_checkpoint(tmp_path), tmp_path / "bad.pt")
+
+
+def _foreign_checkpoint(tmp_path):
+    path = tmp_path / "foreign.pt"
+    save_checkpoint(path, {"policy": {}, "extra": {}})
+    return path
 
 
 @pytest.mark.slow

@@ -2,17 +2,19 @@
 
 A run directory holds ``track.yaml`` (its :class:`TrackConfig`), ``checkpoint.pt`` (PPO, atomic, with the
 hard-negative sampling state), ``progress.csv`` and ``tb/``. A shipped tracker is one checkpoint file
-``assets/pretrained/track/<name>.pt``.
+``assets/pretrained/track/<name>.pt`` written by :func:`ship_tracker`: the policy (weights in float16,
+the observation normalizer in float32), the config and the training state, no optimizer.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import torch
 import yaml
 
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint
+from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError
 from anima.paths import PRETRAINED
@@ -22,6 +24,7 @@ from anima.track.config import TrackConfig
 SHIPPED = PRETRAINED / "track"
 CONFIG_FILE = "track.yaml"
 CHECKPOINT_FILE = "checkpoint.pt"
+SHIPPED_FORMAT = "anima.track.policy/1"
 
 
 def shipped_names() -> list[str]:
@@ -59,3 +62,27 @@ def load_tracker(run: str | Path) -> tuple[TrackConfig, GaussianMLPPolicy, dict]
     policy.load_state_dict(payload["policy"])
     policy.eval()
     return config_from_dict(TrackConfig, cfg_dict), policy, payload.get("state", {})
+
+
+def ship_tracker(run: str | Path, out: str | Path, info: dict | None = None) -> Path:
+    """Write the compact file of a tracker run that ``load_tracker`` (and every ``RUN`` argument) reads.
+
+    Weight matrices are stored in float16 (half the bytes; ``load_state_dict`` casts them back), the
+    normalizer statistics and other vectors in float32, since a rounded mean/std would shift every input.
+    """
+    path = Path(run)
+    payload = load_checkpoint(path / CHECKPOINT_FILE if path.is_dir() else path)
+    if payload.get("extra", {}).get("track") is None or payload.get("policy_kwargs") is None:
+        raise CheckpointError(f"{run}: not a tracker checkpoint")
+    weights = {k: (v.half() if _is_weight_matrix(v) else v) for k, v in payload["policy"].items()}
+    state = {k: payload.get("state", {}).get(k) for k in ("iteration", "env_steps", "elapsed_s")}
+    shipped = {"format": SHIPPED_FORMAT, "policy_kwargs": payload["policy_kwargs"], "policy": weights,
+               "extra": {"track": payload["extra"]["track"]}, "state": state, "info": info or {}}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(out, shipped)
+    return out
+
+
+def _is_weight_matrix(value: object) -> bool:
+    return isinstance(value, torch.Tensor) and value.is_floating_point() and value.dim() >= 2
