@@ -21,7 +21,9 @@ COMMAND_MODULES = (
     "anima.traj.commands",  # traj train/eval/plot
     "anima.design.commands",  # design train/evaluate/render/export
     "anima.glamr.commands",  # glamr make-data/train/eval/run
+    "anima.perceive.commands",  # perceive train/eval/cameras/run
     "anima.ego.commands",  # ego render/train/eval/run
+    "anima.sweep.commands",  # sweep (Ray)
     "anima.datasets.commands",  # data list/fetch
     "anima.view.commands",  # view
 )

@@ -665,9 +665,15 @@ def train(
 def load_policy(path: str | Path) -> GaussianMLPPolicy:
     """Rebuild the default MLP policy (weights and normaliser) from a PPO checkpoint."""
     payload = load_checkpoint(path)
-    kwargs = payload.get("policy_kwargs")
-    if payload.get("format") != CHECKPOINT_FORMAT or kwargs is None:
+    if payload.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: no default-MLP policy in this checkpoint")
-    policy = GaussianMLPPolicy(**kwargs)
+    return policy_from_payload(payload, path)
+
+
+def policy_from_payload(payload: dict, source: str | Path) -> GaussianMLPPolicy:
+    """The default MLP policy (weights and normaliser, eval mode) of a PPO checkpoint or a shipped file."""
+    if payload.get("policy_kwargs") is None or "policy" not in payload:
+        raise CheckpointError(f"{source}: no default-MLP policy in this checkpoint")
+    policy = GaussianMLPPolicy(**payload["policy_kwargs"])
     policy.load_state_dict(payload["policy"])
-    return policy
+    return policy.eval()

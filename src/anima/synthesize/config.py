@@ -1,0 +1,51 @@
+"""Training configuration of the kinematic policy and the baselines (``anima synthesize train``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from anima.config import option
+from anima.errors import ConfigError
+from anima.synthesize.data import PROTOCOLS
+from anima.synthesize.models import MODELS
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything ``anima synthesize train`` needs. The budget is CPU time of the training process."""
+
+    protocol: str = option("mix", "mix | cross (which clips train, validate and test)")
+    model: str = option("kappa", "kappa (the CVAE kinematic policy) | erd | aclstm")
+    seed: int = option(0, "random seed (window sampling, init, latents)")
+    minutes: float | None = option(None, "stop (after validating and checkpointing) after this many CPU minutes")
+    steps: int = option(20000, "optimizer steps at most")
+    batch_size: int = option(32, "windows per step")
+    lr: float = option(1e-3, "Adam learning rate")
+    grad_clip: float = option(1.0, "gradient-norm clip (the LSTMs diverge now and then without it)")
+    hidden: int = option(128, "GRU/LSTM hidden size of kappa and erd (kappa's MLPs use it too)")
+    nz: int = option(32, "kappa latent size n_z")
+    beta_vae: float = option(0.5, "kappa KL weight (the loss sums squared errors of standardized features)")
+    lambda_v: float = option(0.0, "kappa continuity weight on the first predicted frame")
+    erd_layers: int = option(1, "erd LSTM layers")
+    aclstm_layers: int = option(3, "aclstm LSTM layers (the original stacks 3)")
+    aclstm_hidden: int = option(80, "aclstm LSTM hidden size")
+    ac_truth: int = option(5, "aclstm schedule: ground-truth input frames per period")
+    ac_self: int = option(5, "aclstm schedule: self-fed input frames per period")
+    val_every: int = option(100, "steps between validation passes (each also checkpoints)")
+    val_windows: int = option(128, "validation windows scored per pass (spread over the validation split)")
+    val_samples: int = option(10, "samples per validation window (stochastic models)")
+    threads: int = option(1, "torch CPU threads")
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ConfigError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        if self.model not in MODELS:
+            raise ConfigError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)}")
+        for name in ("steps", "batch_size", "hidden", "nz", "erd_layers", "aclstm_layers", "aclstm_hidden",
+                     "ac_truth", "val_every", "val_windows", "val_samples", "threads"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1")
+        if self.ac_self < 0:
+            raise ConfigError("ac_self must be >= 0")
+        if self.minutes is not None and self.minutes <= 0:
+            raise ConfigError("minutes must be positive")
