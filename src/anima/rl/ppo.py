@@ -69,6 +69,8 @@ class PPOConfig:
     num_workers: int = option(0, "rollout worker processes (0 = one per core; 1 = in this process)")
     envs_per_worker: int = option(1, "envs stepped together by each worker")
     start_method: str = option("fork", "worker start method: fork (fast start), spawn or forkserver")
+    backend: str = option("process", "rollout workers: process (on this machine) or ray (Ray actors)")
+    address: str = option("", "Ray cluster address for --backend ray (empty: start a local Ray instance)")
     reset_every_iteration: bool = option(True, "reset envs at each iteration start (exact resume; episodes cut)")
     clip_actions: bool = option(True, "clip actions to the env's finite Box bounds before stepping")
     # returns
@@ -107,6 +109,7 @@ class PPOConfig:
             (self.num_workers >= 0, "num_workers must be >= 0"),
             (self.envs_per_worker > 0, "envs_per_worker must be > 0"),
             (self.start_method in ("spawn", "fork", "forkserver"), "start_method: spawn, fork or forkserver"),
+            (self.backend in ("process", "ray"), "backend: process or ray"),
             (0.0 <= self.gamma <= 1.0, "gamma must be in [0, 1]"),
             (0.0 <= self.gae_lambda <= 1.0, "gae_lambda must be in [0, 1]"),
             (self.epochs > 0, "epochs must be > 0"),
@@ -133,7 +136,8 @@ class PPOConfig:
 
     @property
     def horizon(self) -> int:
-        """Steps per env per iteration (``steps_per_iteration`` rounded up to a multiple of ``num_envs``)."""
+        """Steps per env per iteration (``steps_per_iteration`` rounded up to a multiple of ``num_envs``);
+        with ``backend='ray'`` and ``num_workers=0`` the trainer counts the cluster's CPUs instead."""
         return math.ceil(self.steps_per_iteration / self.num_envs)
 
 
@@ -143,6 +147,8 @@ RESUMABLE_CHANGES = (
     "minutes",
     "num_workers",
     "start_method",
+    "backend",
+    "address",
     "torch_threads",
     "checkpoint_every",
     "tensorboard",
@@ -494,10 +500,14 @@ class PPOTrainer:
             self._restore(load_checkpoint(ckpt))
         # workers first: fork before the TensorBoard writer starts its thread
         runner_kwargs = {"reset_every_iteration": cfg.reset_every_iteration, "clip_actions": cfg.clip_actions}
-        if cfg.workers <= 1:
-            self.sampler: SerialSampler | ParallelSampler = SerialSampler(
-                env_fn, cfg.envs_per_worker, cfg.seed, **runner_kwargs
+        if cfg.backend == "ray":
+            from anima.rl.ray_backend import RaySampler
+
+            self.sampler: SerialSampler | ParallelSampler | RaySampler = RaySampler(
+                env_fn, policy, cfg.num_workers, cfg.envs_per_worker, cfg.seed, cfg.address, **runner_kwargs
             )
+        elif cfg.workers <= 1:
+            self.sampler = SerialSampler(env_fn, cfg.envs_per_worker, cfg.seed, **runner_kwargs)
         else:
             self.sampler = ParallelSampler(
                 env_fn, policy, cfg.workers, cfg.envs_per_worker, cfg.seed, cfg.start_method, **runner_kwargs
@@ -569,15 +579,16 @@ class PPOTrainer:
         """Collect, update and log one iteration; returns its metrics."""
         cfg, it = self.cfg, self.state.iteration
         t0 = time.perf_counter()
+        horizon = math.ceil(cfg.steps_per_iteration / self.sampler.num_envs)  # = cfg.horizon, or Ray's CPUs
         if isinstance(self.sampler, SerialSampler):
             threads = torch.get_num_threads()
             torch.set_num_threads(1)
             try:
-                ro = self.sampler.collect(self.policy, it, cfg.horizon)
+                ro = self.sampler.collect(self.policy, it, horizon)
             finally:
                 torch.set_num_threads(threads)
         else:
-            ro = self.sampler.collect(self.policy, it, cfg.horizon)
+            ro = self.sampler.collect(self.policy, it, horizon)
         t1 = time.perf_counter()
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
