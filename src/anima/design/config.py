@@ -35,6 +35,8 @@ class DesignConfig:
     # PPO
     steps_per_iteration: int = option(50_000, "env steps per PPO iteration (all stages)")
     num_workers: int = option(0, "rollout processes (0 = one per core, 1 = in-process)")
+    backend: str = option("process", "rollout workers: process (this machine) or ray (Ray actors, anima[ray])")
+    address: str = option("", "Ray cluster address for --backend ray (empty: start a local Ray instance)")
     envs_per_worker: int = option(16, "envs stepped together per worker (batched GNN forward)")
     gamma: float = option(0.995, "discount factor")
     gae_lambda: float = option(0.95, "GAE lambda")
@@ -92,6 +94,8 @@ class DesignConfig:
             seed=self.seed if seed is None else seed,
             steps_per_iteration=self.steps_per_iteration,
             num_workers=self.num_workers,
+            backend=self.backend,
+            address=self.address,
             envs_per_worker=self.envs_per_worker,
             gamma=self.gamma,
             gae_lambda=self.gae_lambda,

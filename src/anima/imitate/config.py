@@ -53,6 +53,8 @@ class ImitateConfig:
     minutes: float = option(0.0, "wall-clock budget (0 = run all iterations)")
     steps_per_iteration: int = option(8192, "policy steps collected per iteration")
     num_workers: int = option(0, "rollout processes (0 = one per core)")
+    backend: str = option("process", "rollout workers: process (this machine) or ray (Ray actors, anima[ray])")
+    address: str = option("", "Ray cluster address for --backend ray (empty: start a local Ray instance)")
     envs_per_worker: int = option(16, "worlds simulated together (batched features) by each worker")
     epochs: int = option(5, "PPO epochs per iteration")
     minibatch_size: int = option(512, "PPO minibatch")
