@@ -74,13 +74,21 @@ def root_features(root_pos: np.ndarray, root_quat: np.ndarray, fps: float) -> np
     return np.concatenate([root_pos[1:, 2:3], tilt[1:], vel, yaw_rate[:, None]], axis=1)
 
 
+def qpos_features(qpos: np.ndarray, fps: float) -> np.ndarray:
+    """``[T - 1, NUM_ROOT + D]`` float32 features of frames ``1..T-1`` of a qpos sequence ``[T, 7 + D]``."""
+    qpos = np.asarray(qpos, dtype=np.float64)
+    if qpos.ndim != 2 or qpos.shape[0] < 2 or qpos.shape[1] <= 7:
+        raise ValueError(f"qpos must be [T >= 2, 7 + D] (free joint, then hinges), got shape {qpos.shape}")
+    root = root_features(qpos[:, :3], qpos[:, 3:7], fps)
+    angles = continuous_angles(qpos[:, 7:])[1:]
+    return np.concatenate([root, angles], axis=1).astype(np.float32)
+
+
 def clip_features(motion: Motion) -> np.ndarray:
-    """``[T - 1, NUM_ROOT + D]`` float32 features of frames ``1..T-1`` of a clip (module docstring)."""
+    """:func:`qpos_features` of a clip (module docstring)."""
     if motion.num_frames < 2:
         raise ValueError(f"{motion.name}: a clip needs 2 frames for velocities, got {motion.num_frames}")
-    root = root_features(motion.root_pos, motion.root_quat, motion.fps)
-    angles = continuous_angles(motion.angles)[1:]
-    return np.concatenate([root, angles], axis=1).astype(np.float32)
+    return qpos_features(np.concatenate([motion.root_pos, motion.root_quat, motion.angles], axis=1), motion.fps)
 
 
 def start_of(motion: Motion) -> tuple[np.ndarray, float]:
