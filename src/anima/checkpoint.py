@@ -48,3 +48,20 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         return torch.load(io.BytesIO(body), map_location="cpu", weights_only=False)
     except Exception as exc:  # a valid digest with an unreadable body means a writer bug
         raise CheckpointError(f"{path}: checkpoint body unreadable: {exc}") from exc
+
+
+def load_run_payload(run: str | Path, checkpoint_file: str, shipped_dir: Path) -> tuple[dict[str, Any], str]:
+    """The payload behind a command's ``RUN`` argument and where it came from: ``"dir"`` (a run directory's
+    ``checkpoint_file``), ``"file"`` (a checkpoint path) or ``"shipped"`` (a name in ``shipped_dir``)."""
+    path = Path(run)
+    if path.is_dir():
+        if not (path / checkpoint_file).is_file():
+            raise FileNotFoundError(f"{path}: no {checkpoint_file} (has this run saved a checkpoint yet?)")
+        return load_checkpoint(path / checkpoint_file), "dir"
+    if path.is_file():
+        return load_checkpoint(path), "file"
+    shipped = sorted(p.stem for p in shipped_dir.glob("*.pt"))
+    if str(run) in shipped:
+        return load_checkpoint(shipped_dir / f"{run}.pt"), "shipped"
+    raise FileNotFoundError(f"{run}: not a run directory, checkpoint file or shipped name "
+                            f"(shipped: {', '.join(shipped) or 'none yet'})")

@@ -13,12 +13,13 @@ from pathlib import Path
 import yaml
 
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, load_run_payload, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError
 from anima.imitate.config import ImitateConfig, portable_clip, resolve_clip
 from anima.paths import MOCAP_ASSETS, PRETRAINED
 from anima.rl import GaussianMLPPolicy
+from anima.rl.ppo import policy_from_payload
 
 SHIPPED = PRETRAINED / "imitate"
 CONFIG_FILE = "imitate.yaml"
@@ -42,29 +43,13 @@ def read_run_config(run: Path) -> dict:
 
 def load_run(run: str | Path) -> tuple[ImitateConfig, GaussianMLPPolicy, dict]:
     """(config, policy, training state) of a run directory, a checkpoint file or a shipped name."""
-    path = Path(run)
-    if path.is_dir():
-        ckpt = path / CHECKPOINT_FILE
-        if not ckpt.is_file():
-            raise FileNotFoundError(f"{path}: no {CHECKPOINT_FILE} (has this run saved a checkpoint yet?)")
-        payload = load_checkpoint(ckpt)
-        cfg_dict = read_run_config(path) or payload.get("extra", {}).get("imitate")
-    elif path.is_file():
-        payload = load_checkpoint(path)
-        cfg_dict = payload.get("imitate") or payload.get("extra", {}).get("imitate")
-    elif str(run) in shipped_names():
-        payload = load_checkpoint(SHIPPED / f"{run}.pt")
-        cfg_dict = payload.get("imitate")
-    else:
-        raise FileNotFoundError(f"{run}: not a run directory, checkpoint or shipped policy "
-                                f"(shipped: {', '.join(shipped_names()) or 'none'})")
+    payload, source = load_run_payload(run, CHECKPOINT_FILE, SHIPPED)
+    cfg_dict = payload.get("imitate") or payload.get("extra", {}).get("imitate")
+    if source == "dir":
+        cfg_dict = read_run_config(Path(run)) or cfg_dict
     if not cfg_dict or payload.get("policy_kwargs") is None:
         raise CheckpointError(f"{run}: not an imitation checkpoint")
-    cfg = config_from_dict(ImitateConfig, cfg_dict)
-    policy = GaussianMLPPolicy(**payload["policy_kwargs"])
-    policy.load_state_dict(payload["policy"])
-    policy.eval()
-    return cfg, policy, payload.get("state", {})
+    return config_from_dict(ImitateConfig, cfg_dict), policy_from_payload(payload, run), payload.get("state", {})
 
 
 def _shipped_copy(clip: str) -> str:

@@ -14,11 +14,12 @@ import torch
 import yaml
 
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, load_run_payload, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError
 from anima.paths import PRETRAINED
 from anima.rl import GaussianMLPPolicy
+from anima.rl.ppo import policy_from_payload
 from anima.track.config import TrackConfig
 
 SHIPPED = PRETRAINED / "track"
@@ -43,25 +44,11 @@ def read_run_config(run: Path) -> dict:
 
 def load_tracker(run: str | Path) -> tuple[TrackConfig, GaussianMLPPolicy, dict]:
     """(config, policy, training state) of a run directory, a checkpoint file or a shipped name."""
-    path = Path(run)
-    if path.is_dir():
-        if not (path / CHECKPOINT_FILE).is_file():
-            raise FileNotFoundError(f"{path}: no {CHECKPOINT_FILE} (has this run saved a checkpoint yet?)")
-        payload = load_checkpoint(path / CHECKPOINT_FILE)
-    elif path.is_file():
-        payload = load_checkpoint(path)
-    elif str(run) in shipped_names():
-        payload = load_checkpoint(SHIPPED / f"{run}.pt")
-    else:
-        raise FileNotFoundError(f"{run}: not a tracker run directory, checkpoint or shipped tracker "
-                                f"(shipped: {', '.join(shipped_names()) or 'none yet'})")
+    payload, _ = load_run_payload(run, CHECKPOINT_FILE, SHIPPED)
     cfg_dict = payload.get("extra", {}).get("track")
     if not cfg_dict or payload.get("policy_kwargs") is None:
         raise CheckpointError(f"{run}: not a tracker checkpoint")
-    policy = GaussianMLPPolicy(**payload["policy_kwargs"])
-    policy.load_state_dict(payload["policy"])
-    policy.eval()
-    return config_from_dict(TrackConfig, cfg_dict), policy, payload.get("state", {})
+    return config_from_dict(TrackConfig, cfg_dict), policy_from_payload(payload, run), payload.get("state", {})
 
 
 def ship_tracker(run: str | Path, out: str | Path, info: dict | None = None) -> Path:
