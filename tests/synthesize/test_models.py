@@ -100,3 +100,19 @@ def test_aclstm_schedule_feeds_truth_then_its_own_outputs(monkeypatch):
     for t, (x, _) in enumerate(seen):
         expected = window[:, t] if t % 8 < 5 else seen[t - 1][1]
         assert torch.equal(x, expected), f"step {t} read the wrong input"
+
+
+def test_erd_input_noise_perturbs_only_the_inputs():
+    model: ERD = _model("erd")
+    window = _window()
+    noisy = dataclasses.replace(CFG, erd_noise=0.5)
+    clean = model.loss(window, CFG)[0]
+    torch.manual_seed(3)
+    a = model.loss(window, noisy)[0]
+    torch.manual_seed(3)
+    assert torch.equal(a, model.loss(window, noisy)[0])  # reproducible from the torch RNG (exact resume)
+    assert not torch.isclose(a, clean)
+    torch.manual_seed(3)
+    inputs = window[:, :-1] + 0.5 * torch.randn_like(window[:, :-1])
+    out, _ = model.lstm(model.encoder(inputs))
+    torch.testing.assert_close(a, (model.decoder(out) - window[:, 1:]).pow(2).mean())  # targets stay clean

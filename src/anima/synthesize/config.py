@@ -27,6 +27,7 @@ class TrainConfig:
     beta_vae: float = option(0.5, "kappa KL weight (the loss sums squared errors of standardized features)")
     lambda_v: float = option(0.0, "kappa continuity weight on the first predicted frame")
     erd_layers: int = option(1, "erd LSTM layers")
+    erd_noise: float = option(0.0, "erd: std of the Gaussian noise on its teacher-forced inputs (standardized units)")
     aclstm_layers: int = option(3, "aclstm LSTM layers (the original stacks 3)")
     aclstm_hidden: int = option(80, "aclstm LSTM hidden size")
     ac_truth: int = option(5, "aclstm schedule: ground-truth input frames per period")
@@ -45,7 +46,7 @@ class TrainConfig:
                      "ac_truth", "val_every", "val_windows", "val_samples", "threads"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1")
-        if self.ac_self < 0:
-            raise ConfigError("ac_self must be >= 0")
+        if self.ac_self < 0 or self.erd_noise < 0:
+            raise ConfigError("ac_self and erd_noise must be >= 0")
         if self.minutes is not None and self.minutes <= 0:
             raise ConfigError("minutes must be positive")

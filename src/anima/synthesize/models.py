@@ -11,8 +11,9 @@ Models:
 - ``kappa``: the motion CVAE of :mod:`anima.forecast.cvae` (GRU encoders, GRU decoder, ``z ~ N(0, I)``
   per segment), trained with its negative ELBO (:func:`anima.forecast.losses.cvae_loss`).
 - ``erd``: Encoder-Recurrent-Decoder (Fragkiadaki et al. 2015): MLP encoder, LSTM, MLP decoder that
-  predicts the next frame; trained with teacher forcing (ground-truth inputs) over the whole window, rolled
-  out on its own outputs at test time.
+  predicts the next frame; trained with teacher forcing (ground-truth inputs, optionally with Gaussian
+  noise of std ``erd_noise`` as in the paper) over the whole window, rolled out on its own outputs at test
+  time.
 - ``aclstm``: auto-conditioned LSTM (Li et al. 2018): a stacked LSTM predicting the next frame, trained
   on inputs that alternate ``ac_truth`` ground-truth frames and ``ac_self`` of its own outputs, so it
   learns to continue from its own errors; rolled out on its own outputs at test time.
@@ -115,7 +116,10 @@ class ERD(NextFramePredictor):
         return self.decoder(out[:, 0]), state
 
     def loss(self, window: torch.Tensor, cfg: Any) -> tuple[torch.Tensor, dict[str, float]]:
-        out, _ = self.lstm(self.encoder(window[:, :-1]))
+        inputs = window[:, :-1]
+        if cfg.erd_noise > 0:  # the ERD paper's remedy for feeding its own (imperfect) outputs at test time
+            inputs = inputs + cfg.erd_noise * torch.randn_like(inputs)
+        out, _ = self.lstm(self.encoder(inputs))
         err = (self.decoder(out) - window[:, 1:]).pow(2).mean()
         return err, {"mse": err.item()}
 
