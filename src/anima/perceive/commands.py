@@ -1,0 +1,123 @@
+"""``anima perceive train | eval | cameras | run``: 3D human motion from 2D keypoints (thesis ch. 5).
+
+Only parsing lives here; torch and the models are imported inside the command functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.config import config_from_args
+    from anima.perceive import models
+    from anima.perceive.config import TrainConfig
+    from anima.perceive.humaneva import load_humaneva
+    from anima.perceive.train import build_data, export_weights, train
+
+    extra = {}
+    saved = Path(args.out) / "config.json"
+    if args.resume and saved.is_file():  # continue with the run's own settings unless a flag overrides one
+        extra = json.loads(saved.read_text())
+    cfg = config_from_args(TrainConfig, args, extra=extra)
+    torch.set_num_threads(cfg.threads)
+    print(f"perceive train: {cfg} -> {args.out}", flush=True)
+    clips = models.cmu_train_clips() if cfg.cmu_views > 0 and cfg.cmu_fraction > 0 else None
+    data = build_data(cfg, load_humaneva(), models.cameras(), clips)
+
+    def progress(rec: dict) -> None:
+        print(f"step {rec['step']} ({rec['seconds']:.0f} CPU s): train {rec['train_mpjpe_mm']:.1f} mm, "
+              f"val {rec['val_mpjpe_mm']:.1f} mm (best {rec['best_val_mpjpe_mm']:.1f})", flush=True)
+
+    payload = train(cfg, data, args.out, resume=args.resume, progress=progress)
+    if args.export:
+        export_weights(payload, args.export)
+        print(f"exported the picked weights to {args.export}")
+    print(f"{payload['step']} steps, {payload['seconds']:.0f} CPU s, "
+          f"best validation MPJPE {payload['best_val']:.1f} mm")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.perceive import models
+    from anima.perceive.evaluate import evaluate
+    from anima.perceive.humaneva import load_humaneva
+
+    torch.set_num_threads(1)
+    kinpose = models.kinpose(args.run)
+    res = evaluate(kinpose.model, load_humaneva().split(args.split), models.cameras(), args.input,
+                   kinpose.sole_offset_m)
+    out = {"dataset": args.dataset, "model": args.model, "input": args.input, "split": args.split, **res}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"KinPose on HumanEva-I {args.split} ({args.input} input): {res['sequences']} sequences, "
+          f"{res['frames']} frames, {res['fps']:.0f} fps (1 thread)")
+    print(f"  {'':14s}" + "".join(f"{m:>9s}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
+    rows = {"Walk+Jog+Box": res, **res["per_action"], "all actions": res["all_actions"]}
+    for name, row in rows.items():
+        print(f"  {name:14s}" + "".join(f"{row[m]:9.1f}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
+    print(f"  ground truth: fs {res['all_actions']['gt_fs']:.1f} mm, gp {res['all_actions']['gt_gp']:.1f} mm")
+    return 0
+
+
+def _cameras(args: argparse.Namespace) -> int:
+    from anima.perceive.cameras import humaneva_cameras
+
+    fitted = humaneva_cameras(refit=args.refit)
+    if args.json:
+        print(json.dumps({"cameras": {k: c.to_dict() for k, c in fitted["cameras"].items()},
+                          "errors": fitted["errors"]}))
+        return 0
+    print("HumanEva-I cameras recovered from the Train 3D <-> 2D pairs (reprojection error, mean px; "
+          "validate = held-out takes)")
+    print(f"  {'camera':7s} {'fx':>7s} {'fy':>7s} {'cx':>6s} {'cy':>6s} {'k1':>7s} {'k2':>7s} {'height':>6s} "
+          f"{'pinhole train/val':>18s} {'+radial train/val':>18s}")
+    for name, cam in fitted["cameras"].items():
+        e = fitted["errors"][name]
+        print(f"  {name:7s} {cam.K[0, 0]:7.1f} {cam.K[1, 1]:7.1f} {cam.K[0, 2]:6.1f} {cam.K[1, 2]:6.1f} "
+              f"{cam.dist[0]:7.3f} {cam.dist[1]:7.3f} {cam.center[2]:6.2f} "
+              f"{e['pinhole_train']:9.3f}/{e['pinhole_validate']:.3f} {e['full_train']:9.3f}/{e['full_validate']:.3f}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from anima.config import add_config_flags
+    from anima.perceive.config import DATASETS, INPUTS, MODELS, TrainConfig
+
+    top = subparsers.add_parser("perceive", help="3D human motion from 2D keypoints (KinPose baseline)")
+    sub = top.add_subparsers(dest="perceive_command", metavar="ACTION")
+    top.set_defaults(func=lambda a: (top.print_help(), 2)[1])
+
+    p = sub.add_parser("train", help="train the kinematic lifter on HumanEva-I Train (+ CMU virtual views)",
+                       epilog="example: anima perceive train --dataset humaneva --model kinematic --minutes 20 "
+                              "--out runs/kinpose")
+    p.add_argument("--dataset", choices=DATASETS, default="humaneva")
+    p.add_argument("--model", choices=MODELS, default="kinematic")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    p.add_argument("--export", type=Path, default=None, help="also write the picked weights, small, to this file")
+    add_config_flags(p, TrainConfig)
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser("eval", help="MPJPE, PA-MPJPE, Accel, FS, GP, fps on HumanEva-I Validate",
+                       epilog="example: anima perceive eval --dataset humaneva --model kinematic --input noisy --json")
+    p.add_argument("--dataset", choices=DATASETS, default="humaneva")
+    p.add_argument("--model", choices=MODELS, default="kinematic")
+    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped model)")
+    p.add_argument("--input", choices=INPUTS, default="clean", help="GT 2D keypoints, or with detector corruption")
+    p.add_argument("--split", choices=("test", "val"), default="test",
+                   help="test: Validate/S1-3; val: the validation carve of Train (make choices there)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_eval)
+
+    p = sub.add_parser("cameras", help="the recovered HumanEva-I cameras and their reprojection errors")
+    p.add_argument("--refit", action="store_true", help="fit again instead of reading the cache")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cameras)

@@ -1,0 +1,42 @@
+"""The training config of ``anima perceive train`` (no heavy imports: ``anima --help`` stays fast)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from anima.config import option
+from anima.errors import ConfigError
+
+DATASETS = ("humaneva",)
+MODELS = ("kinematic",)
+INPUTS = ("clean", "noisy")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything ``anima perceive train --model kinematic`` needs (KinPose, :mod:`anima.perceive.lifter`)."""
+
+    seed: int = option(0, "random seed (init, windows, corruption, virtual cameras)")
+    minutes: float = option(20.0, "training CPU minutes (process time, so a busy machine does not shrink it)")
+    max_steps: int | None = option(None, "also stop after this many steps (tests, fixed budgets)")
+    steps_per_round: int = option(200, "optimizer steps between a validation check and a checkpoint")
+    batch_size: int = option(64, "windows per step")
+    outputs_per_window: int = option(16, "supervised output frames per window")
+    lr: float = option(1e-3, "Adam learning rate")
+    lr_decay: float = option(0.95, "learning rate factor per round")
+    grad_clip: float = option(5.0, "gradient-norm clip")
+    noisy_fraction: float = option(0.5, "fraction of training windows whose 2D input is corrupted")
+    cmu_views: int = option(2, "virtual cameras per CMU training clip (0: HumanEva only)")
+    cmu_fraction: float = option(0.3, "fraction of training windows drawn from the CMU virtual views")
+    widths: tuple[int, ...] = option((3, 3, 3), "temporal convolution widths (receptive field = product)")
+    channels: int = option(128, "convolution channels")
+    dropout: float = option(0.25, "dropout")
+    threads: int = option(1, "torch CPU threads")
+
+    def __post_init__(self) -> None:
+        if self.minutes <= 0 or self.steps_per_round < 1 or self.batch_size < 1 or self.outputs_per_window < 1:
+            raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1, outputs_per_window >= 1")
+        if not (0 <= self.noisy_fraction <= 1 and 0 <= self.cmu_fraction < 1 and self.cmu_views >= 0):
+            raise ConfigError("noisy_fraction in [0, 1], cmu_fraction in [0, 1), cmu_views >= 0")
+        if not self.widths or any(w < 1 for w in self.widths):
+            raise ConfigError(f"widths must be positive integers, got {self.widths}")
