@@ -107,3 +107,12 @@ def test_killed_worker_is_replaced_and_a_resumed_run_goes_on(reference, local_ra
 def test_unknown_backend_is_refused():
     with pytest.raises(ConfigError, match="backend"):
         PPOConfig(backend="spark")
+
+
+def test_more_workers_than_cluster_cpus_is_refused_before_any_actor_starts(local_ray):
+    from anima.rl.policies import GaussianMLPPolicy
+    from anima.rl.ray_backend import RaySampler
+
+    with pytest.raises(ConfigError, match="num_workers 3 > the Ray cluster's 2 CPUs"):
+        RaySampler(envs.PointMassEnv, GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,)), num_workers=3)
+    assert ray.is_initialized()  # the test's own connection is kept

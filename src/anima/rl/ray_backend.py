@@ -32,10 +32,12 @@ import traceback
 import uuid
 from typing import Any
 
+import numpy as np
 import ray
 import torch
 from ray.exceptions import RayActorError, RayTaskError
 
+from anima.errors import ConfigError
 from anima.rl.policies import Policy
 from anima.rl.rollout import (
     EnvFn,
@@ -80,7 +82,9 @@ class RolloutActor:
 
     def collect(self, state: dict[str, Any], iteration: int, horizon: int,
                 env_state: Any) -> tuple[tuple[str, int], Rollout]:
-        self.policy.load_state_dict(state_from_numpy(state))
+        # arrays from Ray's object store are read-only views; torch wants writable ones (a small copy)
+        writable = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in state.items()}
+        self.policy.load_state_dict(state_from_numpy(writable))
         return self.identity(), self.runner.collect(self.policy, iteration, horizon, env_state)
 
 def connect(address: str = "", num_cpus: int = 0) -> bool:
@@ -118,13 +122,18 @@ class RaySampler:
     ):
         self.owns_connection = connect(address, num_workers)
         self.num_workers = num_workers or cluster_cpus()
+        if self.num_workers > cluster_cpus():
+            self.close()
+            raise ConfigError(f"num_workers {self.num_workers} > the Ray cluster's {cluster_cpus()} CPUs "
+                              "(each rollout actor takes one; the others would never start)")
         self.num_envs = self.num_workers * envs_per_worker
         self.structured = bool(getattr(policy, "structured", False))
         self.learner: Any = None
         self.restarts = 0
         actor_cls = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=RETRIES_PER_CALL)(RolloutActor)
-        blob = pickle.dumps(policy)
-        self.actors = [actor_cls.remote(env_fn, blob, w, envs_per_worker, seed, runner_kwargs)
+        # held for the sampler's life: a restarted actor reads its constructor arguments again
+        self.policy_ref = ray.put(pickle.dumps(policy))
+        self.actors = [actor_cls.remote(env_fn, self.policy_ref, w, envs_per_worker, seed, runner_kwargs)
                        for w in range(self.num_workers)]
         self.identities = self._get([a.identity.remote() for a in self.actors], "start")
 
@@ -159,7 +168,7 @@ class RaySampler:
         self.identities[w] = identity
 
     def close(self) -> None:
-        for actor in getattr(self, "actors", []):
+        for actor in getattr(self, "actors", []) if ray.is_initialized() else []:
             ray.kill(actor, no_restart=True)
         self.actors = []
         if getattr(self, "owns_connection", False):
