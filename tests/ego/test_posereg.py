@@ -41,13 +41,13 @@ def fake_data(tmp_path_factory, walk_qpos) -> Path:
 
 
 def _cfg(**kw) -> TrainConfig:
-    base = dict(window=8, batch_size=2, steps_per_round=3, val_every=4, feature=16, hidden=8, lr=3e-3)
+    base = dict(window=8, batch_size=2, steps_per_round=3, val_every=4, feature=16, hidden=8, lr=3e-3, pool=1)
     return TrainConfig(**{**base, **kw})
 
 
 def test_output_shape_and_dependence_on_flow():
     torch.manual_seed(0)
-    net = PoseReg(Arch(64, 16, 8))
+    net = PoseReg(Arch(64, 16, 8, pool=4))
     flow = torch.randn(2, 5, 2, 64, 64)
     out = net(flow)
     assert out.shape == (2, 5, STATE_DIM)

@@ -51,10 +51,11 @@ class TrainConfig:
     grad_clip: float = option(5.0, "gradient-norm clip")
     feature: int = option(128, "per-frame flow feature size (psi_t)")
     hidden: int = option(64, "LSTM hidden size per direction (phi_t = 2 * hidden)")
+    pool: int = option(4, "the flow is averaged over pool x pool pixel blocks before the CNN (64 px -> 16)")
     threads: int = option(1, "torch CPU threads")
 
     def __post_init__(self) -> None:
         if self.minutes <= 0 or self.steps_per_round < 1 or self.batch_size < 1 or self.val_every < 2:
             raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1 and val_every >= 2 are required")
-        if self.window < 4:
-            raise ConfigError("window must be at least 4 frames")
+        if self.window < 4 or self.pool < 1:
+            raise ConfigError("window must be at least 4 frames and pool at least 1")

@@ -2,9 +2,11 @@
 
 Network (trained from scratch, no downloaded weights):
 
-- per frame, the flow ``[2, S, S]`` divided by the training flow's std goes through 4 convolutions (kernel 4,
-  stride 2; 16, 32, 32, 32 channels; ReLU), an adaptive average pool to 4 x 4 and a linear layer: the flow
-  feature ``psi_t`` (128). A ResNet-18 like the thesis's costs ~50x more per frame on a CPU.
+- per frame, the flow ``[2, S, S]`` divided by the training flow's std is averaged over ``pool`` x ``pool``
+  pixel blocks (4: 64 px -> 16; head-camera flow is smooth, and this makes the network ~10x cheaper on a CPU),
+  then goes through 2 convolutions (kernel 4, stride 2; 16 and 32 channels; ReLU), an adaptive average pool to
+  4 x 4 and a linear layer: the flow feature ``psi_t`` (128). A ResNet-18 like the thesis's costs ~1000x more
+  per frame.
 - a bidirectional LSTM over ``psi_{1:T}`` gives ``phi_t`` (2 x 64);
 - an MLP (300, 200, ReLU) maps ``phi_t`` to the normalized state ``z_t`` (:mod:`anima.ego.state`, 75 values).
 
@@ -58,6 +60,7 @@ class Arch:
     size: int = 64
     feature: int = 128
     hidden: int = 64
+    pool: int = 4
 
 
 class PoseReg(nn.Module):
@@ -66,8 +69,8 @@ class PoseReg(nn.Module):
     def __init__(self, arch: Arch):
         super().__init__()
         self.arch = arch
-        channels = (2, 16, 32, 32, 32)
-        layers: list[nn.Module] = []
+        channels = (2, 16, 32)
+        layers: list[nn.Module] = [nn.AvgPool2d(arch.pool)] if arch.pool > 1 else []
         for cin, cout in itertools.pairwise(channels):
             layers += [nn.Conv2d(cin, cout, kernel_size=4, stride=2, padding=1), nn.ReLU()]
         self.cnn = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4), nn.Flatten(), nn.Linear(32 * 16, arch.feature),
@@ -80,11 +83,14 @@ class PoseReg(nn.Module):
         """Per-frame features ``psi`` ``[N, feature]`` of flows ``[N, 2, S, S]``."""
         return self.cnn(flow)
 
-    def forward(self, flow: torch.Tensor) -> torch.Tensor:
-        b, t = flow.shape[:2]
-        psi = self.encode(flow.reshape(b * t, *flow.shape[2:])).reshape(b, t, -1)
+    def decode(self, psi: torch.Tensor) -> torch.Tensor:
+        """Normalized states ``[B, T, 75]`` of feature sequences ``[B, T, feature]`` (BiLSTM + MLP)."""
         phi, _ = self.lstm(psi)
         return self.head(phi)
+
+    def forward(self, flow: torch.Tensor) -> torch.Tensor:
+        b, t = flow.shape[:2]
+        return self.decode(self.encode(flow.reshape(b * t, *flow.shape[2:])).reshape(b, t, -1))
 
 
 @dataclasses.dataclass
@@ -200,7 +206,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, resume: bool = Fa
     rng = np.random.default_rng(cfg.seed)
     size = int(train_seqs[0]["size"])
     stats = Stats.of([state_from_qpos(s["qpos"], s.fps) for s in train_seqs], [s["flow"] for s in train_seqs])
-    est = Estimator(PoseReg(Arch(size, cfg.feature, cfg.hidden)), stats)
+    est = Estimator(PoseReg(Arch(size, cfg.feature, cfg.hidden, cfg.pool)), stats)
     optimizer = torch.optim.Adam(est.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     step, seconds = 0, 0.0
     best: dict[str, Any] = {"state": copy.deepcopy(est.net.state_dict()), "val": float("inf"), "step": 0}
