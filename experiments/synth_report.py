@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from anima.metrics.synthesis import synthesis_scores
+from anima.metrics.synthesis import segment_apd, synthesis_scores
 from anima.synthesize.checkpoints import Predictor, joint_angles, shipped_path
-from anima.synthesize.data import PAST, PROTOCOLS, load_protocol
+from anima.synthesize.data import FPS, FUTURE, PAST, PROTOCOLS, SynthData, load_protocol
 from anima.synthesize.evaluate import score_windows
+from anima.synthesize.features import features_to_qpos
+from anima.synthesize.kinematic import kinematic_rollout
 from anima.synthesize.models import MODELS
 
 THESIS = {  # rfc:table:quan, Human3.6M, (MAE, FAE) per protocol; kappa's row is the thesis's physics result
@@ -27,6 +29,23 @@ def zero_velocity(windows: np.ndarray) -> dict[str, float]:
     angles = joint_angles(windows)
     hold = np.repeat(angles[:, PAST - 1 : PAST], angles.shape[1] - PAST, axis=1)[:, None]
     return synthesis_scores(hold, angles[:, PAST:])
+
+
+def chained_diversity(predictor: Predictor, data: SynthData, segments: int = 5, seeds: int = 10) -> None:
+    """APD across seeds of each 2 s segment of kinematic-only rollouts from the start of every test clip."""
+    apd = np.zeros(segments)
+    heights = []
+    starts = [c for c in data.clips["test"] if len(c.features) > PAST]
+    for clip in starts:
+        start = features_to_qpos(clip.features[: PAST + 1], clip.start_pos, clip.start_heading, FPS)
+        runs = np.stack([kinematic_rollout(predictor, start, segments, seed) for seed in range(seeds)])
+        heights.append(runs[:, :, 2])
+        for i in range(segments):
+            apd[i] += segment_apd(runs[:, i * FUTURE : (i + 1) * FUTURE, 7:]) / len(starts)
+    h = np.concatenate([x.ravel() for x in heights])
+    print(f"\nkappa ({data.protocol}), {segments} chained segments x {seeds} seeds from the first 31 frames of each of "
+          f"{len(starts)} test clips: APD across seeds per 2 s segment " + ", ".join(f"{a:.2f}" for a in apd)
+          + f"; root height {h.min():.2f}..{h.max():.2f} m (median {np.median(h):.2f})")
 
 
 def main() -> None:
@@ -49,6 +68,7 @@ def main() -> None:
         test, val = zero_velocity(data.test_windows), zero_velocity(data.val_windows)
         print(f"| zero velocity | {test['mae']:.3f} | {test['fae']:.3f} | 0 | {val['mae']:.3f} | {val['fae']:.3f} "
               "| - | - | - | - |")
+        chained_diversity(Predictor.load(shipped_path(protocol, "kappa")), data)
 
 
 if __name__ == "__main__":

@@ -76,13 +76,13 @@ def _splits(args: argparse.Namespace) -> int:
     data = load_protocol(args.protocol)
     print(f"protocol {args.protocol}: features {len(data.names)} ({', '.join(data.names[:6])}, 32 hinges)")
     for role, clips in data.clips.items():
-        usable = [c for c in clips if window_count(len(c.features) + 1, 1)]
+        usable = {c.name for c in clips if window_count(len(c.features) + 1, 1)}
         frames = sum(len(c.features) + 1 for c in clips)
         windows = len(data.train_seqs) if role == "train" else sum(
             window_count(len(c.features) + 1, EVAL_STRIDE) for c in clips)
         unit = "clips long enough to train on" if role == "train" else f"windows every {EVAL_STRIDE} frames"
         print(f"{role}: {len(clips)} clips, {frames} frames at 30 Hz; {len(usable)} usable, {windows} {unit}")
-        print("  " + " ".join(c.name + ("" if c in usable else "*") for c in clips))
+        print("  " + " ".join(c.name + ("" if c.name in usable else "*") for c in clips))
     print("(* shorter than one 91-frame window: unused)")
     return 0
 
