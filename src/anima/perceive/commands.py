@@ -17,7 +17,7 @@ def _train(args: argparse.Namespace) -> int:
     from anima.perceive import models
     from anima.perceive.config import TrainConfig
     from anima.perceive.humaneva import load_humaneva
-    from anima.perceive.train import build_data, export_weights, train
+    from anima.perceive.train import build_data, train
 
     extra = {}
     saved = Path(args.out) / "config.json"
@@ -34,10 +34,20 @@ def _train(args: argparse.Namespace) -> int:
               f"val {rec['val_mpjpe_mm']:.1f} mm (best {rec['best_val_mpjpe_mm']:.1f})", flush=True)
 
     payload = train(cfg, data, args.out, resume=args.resume, progress=progress)
-    if args.export:
-        export_weights(payload, args.export)
-        print(f"exported the picked weights to {args.export}")
     print(f"{payload['step']} steps, {payload['seconds']:.0f} CPU s, "
+          f"best validation MPJPE {payload['best_val']:.1f} mm")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from anima.checkpoint import load_checkpoint
+    from anima.perceive.models import SHIPPED_KINPOSE
+    from anima.perceive.train import export_weights
+
+    payload = load_checkpoint(Path(args.run) / "checkpoint.pt")
+    out = args.output or SHIPPED_KINPOSE
+    export_weights(payload, out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): step {payload['step']}, {payload['seconds']:.0f} CPU s, "
           f"best validation MPJPE {payload['best_val']:.1f} mm")
     return 0
 
@@ -87,6 +97,33 @@ def _cameras(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.perceive import models
+    from anima.perceive.run import estimate, read_keypoints, run_metrics, skeleton_frames, write_poses
+    from anima.render import write_video
+
+    torch.set_num_threads(1)
+    data = read_keypoints(args.keypoints)
+    kinpose = models.kinpose(args.run)
+    joints = estimate(kinpose.model, data)
+    if args.out_npz:
+        write_poses(args.out_npz, joints, data.fps)
+    frames = write_video(args.output, skeleton_frames(data, joints, f"KinPose: {Path(args.keypoints).name}"), data.fps)
+    out = {"input": str(args.keypoints), "frames": frames, "video": str(args.output), "model": "kinematic"}
+    if data.gt is not None:
+        out.update(run_metrics(joints, data.gt, kinpose.sole_offset_m))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"wrote {args.output} ({frames} frames)" + (f" and {args.out_npz}" if args.out_npz else ""))
+        for key in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp"):
+            if key in out:
+                print(f"  {key:9s} {out[key]:.1f}")
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.perceive.config import DATASETS, INPUTS, MODELS, TrainConfig
@@ -102,9 +139,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", choices=MODELS, default="kinematic")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
-    p.add_argument("--export", type=Path, default=None, help="also write the picked weights, small, to this file")
     add_config_flags(p, TrainConfig)
     p.set_defaults(func=_train)
+
+    p = sub.add_parser("export", help="the validation-picked weights of a run as a small model file")
+    p.add_argument("run", help="run directory (its checkpoint.pt; a run still training is fine)")
+    p.add_argument("-o", "--output", type=Path, default=None, help="output file (default: the shipped model)")
+    p.set_defaults(func=_export)
 
     p = sub.add_parser("eval", help="MPJPE, PA-MPJPE, Accel, FS, GP, fps on HumanEva-I Validate",
                        epilog="example: anima perceive eval --dataset humaneva --model kinematic --input noisy --json")
@@ -116,6 +157,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="test: Validate/S1-3; val: the validation carve of Train (make choices there)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
+
+    p = sub.add_parser("run", help="your own 2D keypoints -> world 3D joints and a video from the input camera",
+                       epilog="example: anima perceive run keypoints.npz -o out.mp4 --out-npz poses.npz --json "
+                              "(input format: README, anima.perceive.run)")
+    p.add_argument("keypoints", type=Path, help="npz with keypoints_2d [T, 15, 2], K, R, t, fps (+ confidence, gt_3d)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output .mp4")
+    p.add_argument("--out-npz", type=Path, default=None, help="also write joints_3d [T, 15, 3] (world, m) and fps")
+    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped model)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (with gt_3d: the metrics of eval)")
+    p.set_defaults(func=_run)
 
     p = sub.add_parser("cameras", help="the recovered HumanEva-I cameras and their reprojection errors")
     p.add_argument("--refit", action="store_true", help="fit again instead of reading the cache")

@@ -136,3 +136,18 @@ def skeleton_frames(data: KeypointInput, joints: np.ndarray, title: str):
             if c > 0:
                 draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(40, 170, 60))
         yield caption(np.asarray(image), f"{title}  frame {t + 1}/{len(joints)}")
+
+
+def run_metrics(joints: np.ndarray, gt: np.ndarray, sole_m: float) -> dict[str, float]:
+    """The metrics of ``perceive eval`` for one sequence (``anima.perceive.evaluate.sequence_metrics``)."""
+    from anima.perceive.evaluate import sequence_metrics
+
+    return {k: v for k, (v, _) in sequence_metrics(joints, gt, sole_m).items()}
+
+
+def write_poses(path: str | Path, joints: np.ndarray, fps: float) -> None:
+    """``--out-npz``: ``joints_3d [T, 15, 3]`` (world, m, HumanEva-15 order) and ``fps``, written atomically."""
+    from anima.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        np.savez(tmp, joints_3d=joints.astype(np.float32), fps=np.float64(fps))

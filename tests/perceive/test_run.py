@@ -1,0 +1,88 @@
+"""``anima perceive run``: the input format is validated with clear errors; video, poses and metrics come out."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from anima.checkpoint import save_checkpoint
+from anima.cli import main
+from anima.errors import MalformedFileError
+from anima.perceive.lifter import CausalLifter, LifterArch
+from anima.perceive.run import read_keypoints, resample
+from anima.perceive.train import FORMAT
+
+from .conftest import synthetic_cameras, synthetic_motion
+
+
+def _write_input(path: Path, frames: int = 12, **override) -> Path:
+    cam = synthetic_cameras()[0]
+    joints = synthetic_motion(frames)
+    arrays = {"keypoints_2d": cam.project(joints), "confidence": np.ones((frames, 15)), "K": cam.K, "R": cam.R,
+              "t": cam.t, "fps": np.float64(60.0), "gt_3d": joints}
+    arrays.update(override)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+    return path
+
+
+@pytest.fixture
+def tiny_run(tmp_path) -> Path:
+    torch.manual_seed(0)
+    arch = LifterArch((3, 3), channels=8, dropout=0.0)
+    model = CausalLifter(arch)
+    path = tmp_path / "tiny.pt"
+    save_checkpoint(path, {"format": FORMAT, "arch": {"widths": [3, 3], "channels": 8, "dropout": 0.0},
+                           "best_state": model.state_dict(), "sole_offset_m": 0.08})
+    return path
+
+
+def test_run_writes_video_poses_and_the_metrics_of_eval(tmp_path, tiny_run, capsys):
+    src = _write_input(tmp_path / "kp.npz")
+    video, poses = tmp_path / "out.mp4", tmp_path / "poses.npz"
+    assert main(["perceive", "run", str(src), "-o", str(video), "--out-npz", str(poses), "--run", str(tiny_run),
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames"] == 12 and video.stat().st_size > 1000
+    assert {"mpjpe", "pa_mpjpe", "accel", "fs", "gp"} <= set(out)
+    with np.load(poses) as f:
+        assert f["joints_3d"].shape == (12, 15, 3) and float(f["fps"]) == 60.0
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ({"keypoints_2d": np.zeros((12, 17, 2))}, r"keypoints_2d: expected shape \[T, 15, 2\], got \[12, 17, 2\]"),
+    ({"K": None}, r"missing key 'K'"),
+    ({"R": 2.0 * np.eye(3)}, r"R: not a rotation"),
+    ({"confidence": np.full((12, 15), 1.5)}, r"confidence: values must lie in \[0, 1\]"),
+    ({"fps": np.float64(0.0)}, r"fps: must be > 0"),
+    ({"gt_3d": np.zeros((11, 15, 3))}, r"gt_3d: expected shape \[12, 15, 3\]"),
+    ({"keypoints_2d": np.full((12, 15, 2), np.nan)}, r"keypoints_2d: non-finite"),
+])
+def test_bad_inputs_name_the_file_and_the_key(tmp_path, override, message):
+    src = _write_input(tmp_path / "bad.npz", **override)
+    with pytest.raises(MalformedFileError, match=message) as err:
+        read_keypoints(src)
+    assert str(err.value).startswith(str(src))
+
+
+def test_not_an_npz_is_a_clear_error(tmp_path, tiny_run, capsys):
+    bad = tmp_path / "kp.npz"
+    bad.write_text("hello")
+    assert main(["perceive", "run", str(bad), "-o", str(tmp_path / "x.mp4"), "--run", str(tiny_run)]) == 1
+    assert "kp.npz: not a readable npz" in capsys.readouterr().err
+
+
+def test_resampling_keeps_linear_motion_and_drops():
+    t = np.arange(10, dtype=float)
+    values = np.stack([t, 2 * t], axis=-1)[:, None, :]  # [10, 1, 2], linear in time
+    conf = np.ones((10, 1))
+    conf[4] = 0.0
+    up, up_conf = resample(values, 30.0, 60.0, conf)
+    assert len(up) == 19
+    np.testing.assert_allclose(up[:, 0, 0], np.arange(19) / 2.0)
+    assert up_conf[7, 0] == 0 and up_conf[8, 0] == 0 and up_conf[9, 0] == 0 and up_conf[10, 0] == 1
+    down, _ = resample(up, 60.0, 30.0)
+    np.testing.assert_allclose(down, values)
