@@ -50,8 +50,8 @@ def _eval(args: argparse.Namespace) -> int:
     from anima.ego.posereg import evaluate, load_model
 
     torch.set_num_threads(args.threads)
-    model = load_model(args.run)
-    res = evaluate(model, load_folder(args.data))
+    seqs = load_folder(args.data)  # a wrong folder fails before the weights load
+    res = evaluate(load_model(args.run), seqs, method=args.method)
     out = {**res["metrics"], "sequences": res["sequences"], "frames": res["frames"], "method": args.method,
            "task": args.task, "run": str(args.run or "shipped")}
     if args.per_sequence:
@@ -79,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.ego.config import METHODS, TASKS, RenderConfig, TrainConfig
+    from anima.ego.config import EVAL_BASELINES, METHODS, TASKS, RenderConfig, TrainConfig
     from anima.ego.dataset import __doc__ as schema
 
     top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
@@ -107,12 +107,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_flags(p, TrainConfig)
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="E_pose, E_vel, A_accl (digest §7.4), averaged over sequences",
+    p = sub.add_parser("eval", help="E_pose, E_vel, A_accl (digest §7.4; hands left out), averaged over sequences",
                        epilog="example: anima ego eval --data runs/ego/data/cross/test --task estimate "
                               "--method posereg")
     p.add_argument("--data", required=True, help="folder of sequences")
     p.add_argument("--task", choices=TASKS, default="estimate")
-    p.add_argument("--method", choices=METHODS, default="posereg")
+    p.add_argument("--method", choices=METHODS + EVAL_BASELINES, default="posereg",
+                   help="posereg, or mean-pose: the run's training mean angles at every frame (ignores the video)")
     p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true", help="print one JSON object")

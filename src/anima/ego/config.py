@@ -11,6 +11,8 @@ TASKS = ("estimate",)
 """``--task`` values built so far (forecasting comes with the estimation policy, part 2)."""
 METHODS = ("posereg",)
 """``--method`` values built so far (egopose and vgail need the universal tracker, part 2)."""
+EVAL_BASELINES = ("mean-pose",)
+"""Extra ``eval --method`` values: ``mean-pose`` predicts the training mean angles at every frame."""
 
 
 @dataclasses.dataclass(frozen=True)
