@@ -73,7 +73,8 @@ def _run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     info = run_video(load_model(args.run), args.video, args.output)
     print(f"wrote {args.output}: {info['frames']} frames; estimation loop (flow + encoder) "
-          f"{info['loop_fps']:.0f} frames/s on {args.threads} thread(s)")
+          f"{info['loop_fps']:.0f} frames per CPU second on {args.threads} thread(s): flow {info['flow_ms']:.2f} ms, "
+          f"encoder {info['encode_ms']:.2f} ms per frame; BiLSTM + MLP {info['decode_ms']:.2f} ms per frame")
     return 0
 
 
