@@ -98,6 +98,8 @@ class PPOConfig:
     obs_clip: float = option(5.0, "clip normalised observations to +- this many standard deviations")
     # compute, logging and checkpoints
     torch_threads: int = option(0, "torch threads for the update (0 = torch default, i.e. all cores)")
+    update_precision: str = option("float32", "matmuls of the update: float32, or bfloat16 (CPU autocast: ~2x "
+                                   "faster where the CPU has AMX / AVX512-BF16; old log-probs recomputed alike)")
     checkpoint_every: int = option(10, "save a checkpoint every N iterations (and always at the end)")
     tensorboard: bool = option(True, "also write TensorBoard events (CSV is always written)")
 
@@ -110,6 +112,7 @@ class PPOConfig:
             (self.envs_per_worker > 0, "envs_per_worker must be > 0"),
             (self.start_method in ("spawn", "fork", "forkserver"), "start_method: spawn, fork or forkserver"),
             (self.backend in ("process", "ray"), "backend: process or ray"),
+            (self.update_precision in UPDATE_PRECISIONS, f"update_precision: one of {UPDATE_PRECISIONS}"),
             (0.0 <= self.gamma <= 1.0, "gamma must be in [0, 1]"),
             (0.0 <= self.gae_lambda <= 1.0, "gae_lambda must be in [0, 1]"),
             (self.epochs > 0, "epochs must be > 0"),
@@ -150,6 +153,7 @@ RESUMABLE_CHANGES = (
     "backend",
     "address",
     "torch_threads",
+    "update_precision",
     "checkpoint_every",
     "tensorboard",
 )
@@ -307,6 +311,17 @@ class Batch:
         return int(self.log_probs.shape[0])
 
 
+UPDATE_PRECISIONS = ("float32", "bfloat16")
+
+
+def update_autocast(cfg: PPOConfig) -> torch.autocast:
+    """The matmul precision of the update's forward passes (the rollout's policy always runs in float32).
+
+    With bfloat16 the old log-probs are recomputed under the same autocast, so the PPO ratio starts at
+    exactly 1 and only the parameter change moves it; values for GAE stay float32."""
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.update_precision == "bfloat16")
+
+
 def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, dict[str, float]]:
     """Values (recomputed under the current normaliser), GAE and flattening of one rollout."""
     structured = bool(getattr(policy, "structured", False))
@@ -324,7 +339,8 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
     )
     actions = _flatten(ro.actions, structured)
     sampled_log_probs = torch.from_numpy(ro.log_probs.reshape(-1))
-    log_probs = batched_log_prob(policy, obs, actions)
+    with update_autocast(cfg):
+        log_probs = batched_log_prob(policy, obs, actions)
     batch = Batch(
         obs=obs,
         actions=actions,
@@ -367,20 +383,21 @@ def ppo_update(
     for _ in range(cfg.epochs):
         perm = torch.randperm(batch.size, generator=generator)
         for idx in torch.tensor_split(perm, n_mb):
-            new_logp, entropy, new_v = policy.evaluate(take(batch.obs, idx), take(batch.actions, idx))
-            loss, stats = ppo_loss(
-                new_logp,
-                batch.log_probs[idx],
-                adv[idx],
-                new_v,
-                batch.returns[idx],
-                entropy,
-                cfg.clip,
-                cfg.vf_coef,
-                cfg.ent_coef,
-                old_values=batch.values[idx],
-                value_clip=cfg.value_clip,
-            )
+            with update_autocast(cfg):
+                new_logp, entropy, new_v = policy.evaluate(take(batch.obs, idx), take(batch.actions, idx))
+                loss, stats = ppo_loss(
+                    new_logp.float(),
+                    batch.log_probs[idx],
+                    adv[idx],
+                    new_v.float(),
+                    batch.returns[idx],
+                    entropy.float(),
+                    cfg.clip,
+                    cfg.vf_coef,
+                    cfg.ent_coef,
+                    old_values=batch.values[idx],
+                    value_clip=cfg.value_clip,
+                )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.max_grad_norm > 0:

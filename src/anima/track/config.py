@@ -46,6 +46,7 @@ class TrackConfig:
     gamma: float = option(0.95, "discount")
     gae_lambda: float = option(0.95, "GAE lambda")
     torch_threads: int = option(0, "threads for the PPO update (0 = all cores)")
+    update_precision: str = option("float32", "PPO update matmuls: float32 or bfloat16 (~2x faster on AMX CPUs)")
     checkpoint_every: int = option(5, "iterations between checkpoints")
     reward: RewardConfig = field(default_factory=RewardConfig)
 
