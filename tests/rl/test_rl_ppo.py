@@ -245,3 +245,14 @@ def test_training_time_counts_evaluations_and_checkpoints():
     wall = time.perf_counter() - started
     assert result.state.elapsed_s >= 0.9  # the three sleeps
     assert result.state.elapsed_s == pytest.approx(wall, abs=0.25)
+
+
+def test_resume_with_a_new_learning_rate_applies_it(tmp_path):
+    cfg = PPOConfig(iterations=1, steps_per_iteration=64, num_workers=1, epochs=1, minibatch_size=32,
+                    policy_lr=1e-3, value_lr=1e-3, **TINY)
+    train(cfg, envs.PointMassEnv, run_dir=tmp_path / "run")
+    slower = PPOConfig(**{**cfg.__dict__, "iterations": 2, "policy_lr": 1e-5})
+    trainer = PPOTrainer(slower, envs.PointMassEnv, run_dir=tmp_path / "run", resume=True)
+    lrs = {g["name"]: g["lr"] for g in trainer.optimizer.param_groups}
+    assert lrs == {"policy": 1e-5, "value": 1e-3}  # not the checkpoint's 1e-3 for the policy
+    trainer.close()

@@ -145,8 +145,10 @@ class PPOConfig:
 
 
 # fields that may differ between a checkpoint and the config that resumes it
-RESUMABLE_CHANGES = (
+RESUMABLE_CHANGES = (  # fields a --resume may change; learning rates apply from the resumed iteration on
     "iterations",
+    "policy_lr",
+    "value_lr",
     "minutes",
     "num_workers",
     "start_method",
@@ -584,12 +586,22 @@ class PPOTrainer:
             raise ConfigError(f"cannot resume {self.checkpoint_path} with a different config ({diffs})")
         self.policy.load_state_dict(payload["policy"])
         self.optimizer.load_state_dict(payload["optimizer"])
+        self._apply_learning_rates(saved)
         self.state = TrainState(**payload["state"])
         rng = payload["rng"]
         torch.set_rng_state(rng["torch"])
         np.random.set_state(rng["numpy"])
         random.setstate(rng["python"])
         self.extra_state = payload.get("extra", {}) or {}
+
+    def _apply_learning_rates(self, saved: dict[str, Any]) -> None:
+        """The config's learning rates over the restored optimizer's (a schedule set by hand on --resume)."""
+        for group in self.optimizer.param_groups:
+            key = f"{group.get('name')}_lr"
+            if key in ("policy_lr", "value_lr"):
+                group["lr"] = getattr(self.cfg, key)
+                if saved.get(key) != group["lr"]:
+                    print(f"resumed with {key} {saved.get(key)} -> {group['lr']}", flush=True)
 
     # -- one iteration -----------------------------------------------------------------------------------
     def iterate(self) -> dict[str, float]:
