@@ -76,3 +76,18 @@ def test_integration_starts_from_the_given_root():
     np.testing.assert_allclose(moved[:, :2] - here[:, :2], [[1.0, 2.0]] * len(feats), atol=1e-9)
     with pytest.raises(ValueError, match="features"):
         features_to_qpos(feats[:, :NUM_ROOT], pos, heading, FPS)
+
+
+@pytest.mark.slow
+def test_round_trip_on_every_retargeted_clip(data_dir):
+    from anima.track.library import load_library
+
+    splits = data_dir / "mocap" / "cmu_amc_large" / "splits"
+    library = load_library([str(splits / "train.txt"), str(splits / "test.txt")], fps=FPS)
+    worst = 0.0
+    for clip in library.motions:
+        qpos = features_to_qpos(clip_features(clip), *start_of(clip), FPS)
+        rot = quat_angle(quat_mul(quat_conj(qpos[:, 3:7]), clip.root_quat[1:])).max()
+        hinge = np.abs(wrap_angle(qpos[:, 7:] - clip.angles[1:])).max()
+        worst = max(worst, np.abs(qpos[:, :3] - clip.root_pos[1:]).max(), rot, hinge)
+    assert len(library.motions) == 185 and worst < 1e-5, worst
