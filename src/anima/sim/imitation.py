@@ -81,6 +81,7 @@ from anima.sim.rewards import (
 
 RFC_MODES = ("none", "implicit", "explicit")
 OBSERVATIONS = ("imitation", "tracking")
+PHYSICS_BACKENDS = ("c", "warp")
 END_EFFECTOR_PATTERN = re.compile(r"foot|ankle|wrist|hand|head", re.IGNORECASE)
 FOOT_PATTERN = re.compile(r"foot|ankle|toe", re.IGNORECASE)
 DEFAULT_CLIP = str(MOCAP_ASSETS / "02_01.amc")
@@ -106,6 +107,8 @@ class ImitationConfig:
     contact_point_scale: float = option(0.2, "meters per unit of explicit contact-point action")
     residual_action: bool = option(True, "actions are offsets from the next reference pose (AddAct)")
     stable_pd: bool = option(False, "stable PD in Python per substep instead of MuJoCo's implicit PD")
+    physics: str = option("c", "physics backend: c (MuJoCo C, mujoco.batch) or warp (MuJoCo Warp on the GPU, else "
+                               "the CPU; pip install 'anima[warp]')")
     gain_scale: float = option(1.0, "multiplier on every PD gain")
     phase_obs: bool = option(True, "observe the clip phase (single-clip imitation, as DeepMimic)")
     episode_steps: int = option(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
@@ -130,6 +133,10 @@ class ImitationConfig:
         problems = []
         if self.rfc not in RFC_MODES:
             problems.append(f"rfc must be one of {RFC_MODES}, not {self.rfc!r}")
+        if self.physics not in PHYSICS_BACKENDS:
+            problems.append(f"physics must be one of {PHYSICS_BACKENDS}, not {self.physics!r}")
+        if self.physics == "warp" and self.stable_pd:
+            problems.append("stable_pd runs Python per substep: it needs physics c, not warp")
         if self.observation not in OBSERVATIONS:
             problems.append(f"observation must be one of {OBSERVATIONS}, not {self.observation!r}")
         if not self.future_frames or min(self.future_frames) < 1:
@@ -198,6 +205,10 @@ class ImitationVecEnv:
         self.action_space = gym.spaces.Box(low.astype(np.float32), -low.astype(np.float32), dtype=np.float32)
         if cfg.stable_pd:
             self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep, velocities=self.tracking)
+        elif cfg.physics == "warp":
+            from anima.sim.warp_physics import WarpPhysics  # optional extra: imported only when asked for
+
+            self.physics = WarpPhysics(self.model, num_envs, velocities=self.tracking)
         else:
             self.physics = BatchPhysics(self.model, num_envs, velocities=self.tracking)
         self._target = np.zeros((num_envs, self.num_hinges))
