@@ -68,7 +68,7 @@ def _eval(args: argparse.Namespace) -> int:
         print(json.dumps(out))
         return 0
     print(f"KinPose on HumanEva-I {args.split} ({args.input} input): {res['sequences']} sequences, "
-          f"{res['frames']} frames, {res['fps']:.0f} fps (1 thread)")
+          f"{res['frames']} frames, {res['fps']:.0f} fps (one core, CPU time)")
     print(f"  {'':14s}" + "".join(f"{m:>9s}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
     rows = {"Walk+Jog+Box": res, **res["per_action"], "all actions": res["all_actions"]}
     for name, row in rows.items():

@@ -12,9 +12,10 @@ PA-MPJPE and GP; frame pairs for FS; frame triples for Accel). Tables: the proto
 Box) together (the top-level numbers) and one by one, every action, and all actions together. The ground
 truth's own FS and GP are reported beside (``gt_fs``, ``gt_gp``): the floor of these joint-based measures.
 
-``fps`` is the real-time rate of the causal model on one thread: frames per second when each frame is
-lifted as it arrives (one forward pass over the last ``RF`` frames) and its root placed, over
-:data:`FPS_FRAMES` frames.
+``fps`` is the real-time rate of the causal model on one core: frames per second of process CPU time
+(one torch thread) when each frame is lifted as it arrives (one forward pass over the last ``RF`` frames)
+and its root placed, over :data:`FPS_FRAMES` frames. CPU time, not wall time, so that a machine shared
+with other jobs does not distort it.
 """
 
 from __future__ import annotations
@@ -76,11 +77,11 @@ def _mean(rows: list[dict[str, tuple[float, int]]]) -> dict[str, float]:
 
 
 def streaming_fps(model: CausalLifter, keypoints: np.ndarray, confidence: np.ndarray, camera: Camera) -> float:
-    """Frames per second when each of the first ``FPS_FRAMES`` frames is lifted and placed as it arrives."""
+    """Frames per CPU second when each of the first ``FPS_FRAMES`` frames is lifted and placed as it arrives."""
     keypoints, confidence = keypoints[:FPS_FRAMES], confidence[:FPS_FRAMES]
     rf = model.arch.receptive_field
     model.eval()
-    start = time.perf_counter()
+    start = time.process_time()
     with torch.no_grad():
         features = input_features(keypoints, confidence, camera)
         padded = pad_causal(features, rf)
@@ -88,7 +89,7 @@ def streaming_fps(model: CausalLifter, keypoints: np.ndarray, confidence: np.nda
             rel = model(torch.from_numpy(padded[i : i + rf])[None])[0].double().numpy()
             root = place_root(rel, camera.normalized(keypoints[i : i + 1]), confidence[i : i + 1])
             camera.to_world(rel + root[:, None])
-    return len(keypoints) / (time.perf_counter() - start)
+    return len(keypoints) / (time.process_time() - start)
 
 
 def evaluate(model: CausalLifter, takes: list[Take], cameras: dict[str, Camera], variant: str, sole_m: float
@@ -105,7 +106,7 @@ def evaluate(model: CausalLifter, takes: list[Take], cameras: dict[str, Camera],
     kp, conf = input_keypoints(longest, 0, variant)
     return {**_mean(protocol),
             "fps": streaming_fps(model, kp, conf, camera_of(cameras, longest, 0)),
-            "per_action": {short: _mean(by_action[name]) for short, name in TABLE_ACTIONS.items() if by_action[name]},
+            "per_action": {short: _mean(by_action[name]) for short, name in TABLE_ACTIONS.items() if name in by_action},
             "every_action": {name: _mean(rows) for name, rows in sorted(by_action.items())},
             "all_actions": _mean([r for rows in by_action.values() for r in rows]),
             "sequences": sum(len(rows) for rows in by_action.values()),
