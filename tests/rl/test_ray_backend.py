@@ -20,9 +20,11 @@ import torch
 
 import tests.rl.rl_testenvs as envs
 from anima.errors import ConfigError
+from anima.rl.policies import GaussianMLPPolicy
 from anima.rl.ppo import PPOConfig, PPOTrainer
 
 ray = pytest.importorskip("ray")
+from anima.rl.ray_backend import RaySampler, connect  # noqa: E402 (needs ray)
 
 pytestmark = pytest.mark.ray
 
@@ -73,7 +75,7 @@ def reference(tmp_path_factory):
 def local_ray(reference):  # after `reference`: its process workers fork before Ray's threads exist
     # Ray's worker processes must import this test module (the envs' classes) like the driver does
     os.environ["PYTHONPATH"] = os.pathsep.join([str(REPO), *sys.path])
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    assert connect(num_cpus=2)  # (retries once if a loaded machine misses Ray's start window)
     yield
     ray.shutdown()
 
@@ -110,9 +112,6 @@ def test_unknown_backend_is_refused():
 
 
 def test_more_workers_than_cluster_cpus_is_refused_before_any_actor_starts(local_ray):
-    from anima.rl.policies import GaussianMLPPolicy
-    from anima.rl.ray_backend import RaySampler
-
     with pytest.raises(ConfigError, match="num_workers 3 > the Ray cluster's 2 CPUs"):
         RaySampler(envs.PointMassEnv, GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,)), num_workers=3)
     assert ray.is_initialized()  # the test's own connection is kept

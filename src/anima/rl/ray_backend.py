@@ -11,7 +11,8 @@ reads it from there.
 Cluster: ``address`` names a running Ray cluster (``ray start --head`` prints it; ``auto`` finds a local
 one); empty starts a local Ray instance with ``num_cpus = num_workers`` and shuts it down on ``close``. A
 driver that is already connected (``ray.init`` was called, or this runs inside a Ray task) keeps its
-connection. ``num_workers = 0`` means one actor per CPU of the cluster.
+connection. ``num_workers = 0`` means one actor per CPU of the cluster; more workers than the cluster's
+CPUs are refused (each actor takes one CPU, and the extra ones would wait forever).
 
 Fault tolerance: the actors are created with Ray's ``max_restarts`` / ``max_task_retries``, so when a
 worker's process dies mid-iteration (killed, out of memory, its node gone) Ray starts a new one (same
@@ -53,6 +54,7 @@ from anima.rl.rollout import (
 
 log = logging.getLogger(__name__)
 
+LOCAL_START_ATTEMPTS = 3  # Ray gives its raylet a fixed 30 s to register; a loaded machine can miss that
 RETRIES_PER_CALL = 3  # a worker that dies this many times in one collect is a crash loop, not bad luck
 
 
@@ -60,16 +62,18 @@ class RolloutActor:
     """One rollout worker (wrapped by ``ray.remote`` in :class:`RaySampler`); each incarnation has its
     own ``token``, so the driver can tell a restarted actor from the one it started.
 
-    A failure to build the envs or the policy is kept and raised by the first method call: raised in the
-    constructor, it would make Ray restart the actor again and again (a bad clip path is not a lost
+    ``setup`` is ``[ref]``, ``ref`` naming ``(env_fn, pickled policy)`` in the object store (the driver holds
+    it, so a restarted actor can read it again; a bare ref would make Ray warn that a restart could lose
+    it). A failure to build the envs or the policy is kept and raised by the first method call: raised in
+    the constructor, it would make Ray restart the actor again and again (a bad clip path is not a lost
     machine)."""
 
-    def __init__(self, env_fn: EnvFn, policy_blob: bytes, worker_id: int, num_envs: int, seed: int,
-                 runner_kwargs: dict[str, Any]):
+    def __init__(self, setup: list[Any], worker_id: int, num_envs: int, seed: int, runner_kwargs: dict[str, Any]):
         torch.set_num_threads(1)  # one CPU per actor, as in the process workers
         self.token = uuid.uuid4().hex
         self.build_error = ""
         try:
+            env_fn, policy_blob = ray.get(setup[0])
             self.policy = pickle.loads(policy_blob)
             self.runner = EnvRunner(env_fn, num_envs, seed, worker_id, **runner_kwargs)
         except Exception:
@@ -87,6 +91,7 @@ class RolloutActor:
         self.policy.load_state_dict(state_from_numpy(writable))
         return self.identity(), self.runner.collect(self.policy, iteration, horizon, env_state)
 
+
 def connect(address: str = "", num_cpus: int = 0) -> bool:
     """Connect this process to Ray: to the cluster at ``address``, else to a new local instance with
     ``num_cpus`` CPUs (0 = this machine's cores). Returns True when this call made the connection (the
@@ -95,9 +100,18 @@ def connect(address: str = "", num_cpus: int = 0) -> bool:
         return False
     if address:
         ray.init(address=address, log_to_driver=True)
-    else:
-        ray.init(num_cpus=num_cpus or default_num_workers(), include_dashboard=False, log_to_driver=True)
-    return True
+        return True
+    for attempt in range(1, LOCAL_START_ATTEMPTS + 1):
+        try:
+            ray.init(num_cpus=num_cpus or default_num_workers(), include_dashboard=False, log_to_driver=True)
+            return True
+        except Exception as exc:  # Ray raises a bare Exception when its raylet misses its fixed 30 s window
+            ray.shutdown()
+            if attempt == LOCAL_START_ATTEMPTS or "timed out during startup" not in str(exc):
+                raise
+            log.warning("the local Ray instance did not start in time (attempt %d of %d; machine busy?)",
+                        attempt, LOCAL_START_ATTEMPTS)
+    raise AssertionError("unreachable")
 
 
 def cluster_cpus() -> int:
@@ -131,9 +145,8 @@ class RaySampler:
         self.learner: Any = None
         self.restarts = 0
         actor_cls = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=RETRIES_PER_CALL)(RolloutActor)
-        # held for the sampler's life: a restarted actor reads its constructor arguments again
-        self.policy_ref = ray.put(pickle.dumps(policy))
-        self.actors = [actor_cls.remote(env_fn, self.policy_ref, w, envs_per_worker, seed, runner_kwargs)
+        self.setup_ref = ray.put((env_fn, pickle.dumps(policy)))  # held while the actors may restart
+        self.actors = [actor_cls.remote([self.setup_ref], w, envs_per_worker, seed, runner_kwargs)
                        for w in range(self.num_workers)]
         self.identities = self._get([a.identity.remote() for a in self.actors], "start")
 
