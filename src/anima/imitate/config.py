@@ -46,6 +46,7 @@ class ImitateConfig:
     residual_force_scale: float = option(100.0, "newtons per unit of residual action")
     residual_limit: float = option(1.0, "bound of each residual action (units of residual_force_scale)")
     stable_pd: bool = option(False, "stable PD (Python, per substep) instead of MuJoCo's implicit PD")
+    physics: str = option("c", "physics backend: c (MuJoCo C) or warp (MuJoCo Warp, pip install 'anima[warp]')")
     start_frame: int = option(0, "first clip frame used (source rate)")
     end_frame: int = option(0, "one past the last clip frame used (0 = end)")
     seed: int = option(0, "random seed")
@@ -79,7 +80,7 @@ class ImitateConfig:
                                else "", humanoid=self.humanoid,
                                source_fps=self.source_fps,
                                rfc=self.rfc, residual_force_scale=self.residual_force_scale,
-                               residual_limit=self.residual_limit,
+                               residual_limit=self.residual_limit, physics=self.physics,
                                stable_pd=self.stable_pd, start_frame=self.start_frame, end_frame=self.end_frame,
                                reward=self.reward)
 
