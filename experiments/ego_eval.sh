@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The figures of docs/results/ego.md: PoseReg and the mean-pose baseline on the cross-subject test
-# (subjects 07, 10, 35), the single-subject test (last 20% of subject 16's takes) and the validation
-# sequences, and the estimation loop's speed on one test video. Niced, one thread.
+# (subjects 07, 10, 35) and on the single-subject test (last 20% of subject 16's takes, with the
+# single-subject model), and the estimation loop's speed on one test video. Niced, one thread.
 set -euo pipefail
 DATA=${1:-runs/ego/data}
 RUN=${2:-runs/ego/posereg_cross}
+SINGLE_RUN=${3:-runs/ego/posereg_single}
 export OMP_NUM_THREADS=1
 for method in posereg mean-pose; do
   echo "cross-subject test, $method:"
@@ -12,8 +13,8 @@ for method in posereg mean-pose; do
 done
 if [ -d "$DATA/single/test" ]; then
   for method in posereg mean-pose; do
-    echo "single-subject test (cross-subject model), $method:"
-    nice -n 19 anima ego eval --data "$DATA/single/test" --run "$RUN" --method "$method" --json
+    echo "single-subject test, $method:"
+    nice -n 19 anima ego eval --data "$DATA/single/test" --run "$SINGLE_RUN" --method "$method" --json
   done
 fi
 echo "estimation loop:"
