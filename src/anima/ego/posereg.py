@@ -3,10 +3,10 @@
 Network (trained from scratch, no downloaded weights):
 
 - per frame, the flow ``[2, S, S]`` divided by the training flow's std is averaged over ``pool`` x ``pool``
-  pixel blocks (4: 64 px -> 16; head-camera flow is smooth, and this makes the network ~10x cheaper on a CPU),
-  then goes through 2 convolutions (kernel 4, stride 2; 16 and 32 channels; ReLU), an adaptive average pool to
-  4 x 4 and a linear layer: the flow feature ``psi_t`` (128). A ResNet-18 like the thesis's costs ~1000x more
-  per frame.
+  pixel blocks (4: 64 px -> 16; head-camera flow is smooth, and a training step costs 0.065 instead of 0.32
+  CPU s), then goes through 2 convolutions (kernel 4, stride 2; 16 and 32 channels; ReLU), an adaptive average
+  pool to 4 x 4 and a linear layer: the flow feature ``psi_t`` (128). That is about 0.23 M multiply-adds per
+  frame; a ResNet-18 like the thesis's needs about 75 M at 64 px.
 - a bidirectional LSTM over ``psi_{1:T}`` gives ``phi_t`` (2 x 64);
 - an MLP (300, 200, ReLU) maps ``phi_t`` to the normalized state ``z_t`` (:mod:`anima.ego.state`, 75 values).
 
