@@ -36,6 +36,8 @@ class TrackConfig:
     steps_per_iteration: int = option(8192, "policy steps collected per iteration")
     num_workers: int = option(0, "rollout processes (0 = one per core)")
     envs_per_worker: int = option(16, "worlds simulated together by each worker")
+    backend: str = option("process", "rollout workers: process (this machine) or ray (Ray actors, anima[ray])")
+    address: str = option("", "Ray cluster address for --backend ray (empty: start a local Ray instance)")
     epochs: int = option(5, "PPO epochs per iteration")
     minibatch_size: int = option(512, "PPO minibatch")
     policy_lr: float = option(2e-4, "policy learning rate")
