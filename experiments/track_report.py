@@ -12,7 +12,7 @@
 - ``--final``: evaluate the shipped tracker once on the train split, the test split (per category) and the
   clips of other skeletons: the iClone-rig BVH of CMU subjects 01-07 (split into takes that are in
   cmu_amc_large's train split, i.e. the same capture on another rig, and takes that are not) and the
-  DeepMimic clips (their own humanoid). Writes ``OUT/eval-<set>.json``.
+  DeepMimic clips (their own humanoid). Writes ``OUT/eval-<set>.json`` (the iClone lists go to RUN).
 """
 
 from __future__ import annotations
@@ -89,16 +89,25 @@ def iclone_lists(data: Path, out: Path) -> dict[str, Path]:
     return lists
 
 
-def evaluate(tracker: Path, clips: list[str], out: Path, categories: Path | None = None) -> dict:
-    cmd = [sys.executable, "-m", "anima.cli", "track", "eval", str(tracker), "--clips", *clips, "--json"]
-    if categories:
-        cmd += ["--categories", str(categories)]
-    metrics = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
-    atomic_write_text(out, json.dumps(metrics, indent=1))
-    print(f"{out.name}: {metrics['clips']} clips, success {metrics['success_rate']:.3f}, "
-          f"MPJPE {metrics['mpjpe_mm']:.1f} mm, global {metrics['mpjpe_global_mm']:.1f} mm, "
-          f"w/o residual {metrics['success_rate_no_residual']:.3f}", flush=True)
-    return metrics
+def evaluate_all(tracker: Path, jobs: dict[str, tuple[list[str], Path | None]], out: Path,
+                 parallel: int = 2) -> None:
+    """``anima track eval --json`` of each named clip set, ``parallel`` at a time (each is one thread)."""
+    pending, running = list(jobs.items()), []
+    while pending or running:
+        while pending and len(running) < parallel:
+            name, (clips, categories) = pending.pop(0)
+            cmd = [sys.executable, "-m", "anima.cli", "track", "eval", str(tracker), "--clips", *clips, "--json"]
+            cmd += ["--categories", str(categories)] if categories else []
+            running.append((name, subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)))
+        name, proc = running.pop(0)
+        stdout, _ = proc.communicate()
+        if proc.returncode:
+            raise SystemExit(f"evaluation {name} failed ({proc.returncode})")
+        metrics = json.loads(stdout)
+        atomic_write_text(out / f"eval-{name}.json", json.dumps(metrics, indent=1))
+        print(f"{name}: {metrics['clips']} clips, {metrics['frames']} frames, success {metrics['success_rate']:.3f}, "
+              f"MPJPE {metrics['mpjpe_mm']:.1f} mm, global {metrics['mpjpe_global_mm']:.1f} mm, "
+              f"w/o residual {metrics['success_rate_no_residual']:.3f}", flush=True)
 
 
 def main() -> None:
@@ -124,12 +133,10 @@ def main() -> None:
     if args.final:
         splits = args.data / "mocap/cmu_amc_large/splits"
         manifest = splits.parent / "manifest.csv"
-        evaluate(SHIPPED, [str(args.run / "train.txt")], args.out / "eval-train.json", manifest)
-        evaluate(SHIPPED, [str(splits / "test.txt")], args.out / "eval-test.json", manifest)
-        for name, path in iclone_lists(args.data, args.out).items():
-            evaluate(SHIPPED, [str(path)], args.out / f"eval-{name}.json")
-        evaluate(SHIPPED, [str(args.data / "mocap/deepmimic/motions")], args.out / "eval-deepmimic.json")
-
+        jobs = {"train": ([str(args.run / "train.txt")], manifest), "test": ([str(splits / "test.txt")], manifest),
+                "deepmimic": ([str(args.data / "mocap/deepmimic/motions")], None)}
+        jobs.update({name: ([str(path)], None) for name, path in iclone_lists(args.data, args.run).items()})
+        evaluate_all(SHIPPED, jobs, args.out)
 
 if __name__ == "__main__":
     main()
