@@ -28,14 +28,15 @@ import mujoco
 import numpy as np
 
 try:
-    import mujoco_warp as mjw
     import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING  # before mujoco_warp initializes Warp: no banner, no line per module
+    import mujoco_warp as mjw
 except ImportError as exc:
     raise ImportError("physics=warp needs MuJoCo Warp: pip install 'anima[warp]' (mujoco-warp, warp-lang)") from exc
 
 from anima.sim.physics import DERIVED_FIELDS, MAX_SPEED, STATE_FIELDS, runaway
 
-wp.config.quiet = True  # no banner or per-module compile lines on stdout
 ARRAY_KINDS = ("numpy", "torch")
 # Overflows that drop contacts or constraint rows. Hitting the solver's iteration limit is not among them:
 # MuJoCo C stops at the same limit.
