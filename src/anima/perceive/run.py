@@ -114,13 +114,14 @@ def estimate(model, data: KeypointInput) -> np.ndarray:
 
 
 def skeleton_frames(data: KeypointInput, joints: np.ndarray, title: str):
-    """RGB frames of the input camera's view: the input keypoints (green dots; confidence 0 not drawn), the
-    estimate reprojected (blue bones) and, when given, the ground truth reprojected (grey bones)."""
+    """RGB frames of the input camera's view (``2 (cx, cy)`` px, rounded up to a multiple of 8): the input
+    keypoints (green dots; confidence 0 not drawn), the estimate reprojected (blue bones) and, when given,
+    the ground truth reprojected (grey bones)."""
     from PIL import Image, ImageDraw
 
     from anima.render import caption
 
-    w, h = data.camera.size
+    w, h = (-(-side // 8) * 8 for side in data.camera.size)  # the codec's 8 px blocks: no resizing
     est = data.camera.project(joints)
     gt = data.camera.project(data.gt) if data.gt is not None else None
     for t in range(len(joints)):
