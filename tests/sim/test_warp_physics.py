@@ -65,6 +65,7 @@ def drift(env: ImitationVecEnv, model: mujoco.MjModel, policy_steps: int, noise:
 
 
 @requires_warp
+@pytest.mark.slow
 def test_trajectories_agree_with_elliptic_cones(env):
     model = copy.copy(env.model)
     model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -72,6 +73,7 @@ def test_trajectories_agree_with_elliptic_cones(env):
 
 
 @requires_warp
+@pytest.mark.slow
 def test_trajectories_of_the_env_model(env):
     """The env's own (pyramidal-cone) humanoid: 1 s of PD tracking, bounded by the contact-frame drift."""
     assert env.model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
