@@ -29,8 +29,13 @@ from anima.errors import ConfigError
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import BatchPhysics
 
-requires_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
-                                reason="mujoco-warp not installed (pip install 'anima[warp]')")
+_skip_without_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
+                                        reason="mujoco-warp not installed (pip install 'anima[warp]')")
+
+
+def requires_warp(test):
+    """Needs mujoco-warp; marked ``warp``, so it runs with ``pytest -m warp`` (it compiles kernels)."""
+    return pytest.mark.warp(_skip_without_warp(test))
 SUBSTEPS = ImitationConfig().substeps  # one policy step: 15 substeps at 450 Hz
 STARTS = np.array([0, 10, 20, 30])  # reference frames the worlds start at
 
