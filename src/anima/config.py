@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import types
 import typing
 from pathlib import Path
@@ -144,6 +145,14 @@ def config_from_args(cls: type[C], args: argparse.Namespace, extra: dict[str, An
     for k, v in _flag_values(cls, args).items():  # a nested flag overrides one key of a YAML mapping
         values[k] = {**values[k], **v} if isinstance(v, dict) and isinstance(values.get(k), dict) else v
     return config_from_dict(cls, values)
+
+
+def run_config_from_args(cls: type[C], args: argparse.Namespace, saved: str | Path) -> C:
+    """:func:`config_from_args` for a training command: with ``--resume`` and a ``saved`` JSON config (the
+    run's own settings), those settings come before the explicit flags, so a resumed run keeps them."""
+    saved = Path(saved)
+    extra = json.loads(saved.read_text()) if getattr(args, "resume", False) and saved.is_file() else {}
+    return config_from_args(cls, args, extra=extra)
 
 
 def _flag_values(cls: type, args: argparse.Namespace, prefix: str = "") -> dict[str, Any]:

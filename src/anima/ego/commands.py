@@ -22,15 +22,11 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from anima.config import config_from_args
+    from anima.config import run_config_from_args
     from anima.ego.config import TrainConfig
     from anima.ego.posereg import train
 
-    extra = {}
-    saved = Path(args.out) / "config.json"
-    if args.resume and saved.is_file():  # continue with the run's own settings unless a flag overrides one
-        extra = json.loads(saved.read_text())
-    cfg = config_from_args(TrainConfig, args, extra=extra)
+    cfg = run_config_from_args(TrainConfig, args, Path(args.out) / "config.json")
     print(f"ego train posereg: {cfg} -> {args.out}", flush=True)
 
     def progress(rec: dict) -> None:

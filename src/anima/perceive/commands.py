@@ -13,17 +13,13 @@ from pathlib import Path
 def _train(args: argparse.Namespace) -> int:
     import torch
 
-    from anima.config import config_from_args
+    from anima.config import run_config_from_args
     from anima.perceive import models
     from anima.perceive.config import TrainConfig
     from anima.perceive.humaneva import load_humaneva
     from anima.perceive.train import build_data, train
 
-    extra = {}
-    saved = Path(args.out) / "config.json"
-    if args.resume and saved.is_file():  # continue with the run's own settings unless a flag overrides one
-        extra = json.loads(saved.read_text())
-    cfg = config_from_args(TrainConfig, args, extra=extra)
+    cfg = run_config_from_args(TrainConfig, args, Path(args.out) / "config.json")
     torch.set_num_threads(cfg.threads)
     print(f"perceive train: {cfg} -> {args.out}", flush=True)
     clips = models.cmu_train_clips() if cfg.cmu_views > 0 and cfg.cmu_fraction > 0 else None
