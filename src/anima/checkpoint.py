@@ -50,6 +50,11 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"{path}: checkpoint body unreadable: {exc}") from exc
 
 
+def shipped_names(shipped_dir: Path) -> list[str]:
+    """The names of the shipped checkpoints in ``shipped_dir`` (``<name>.pt``), sorted."""
+    return sorted(p.stem for p in shipped_dir.glob("*.pt"))
+
+
 def load_run_payload(run: str | Path, checkpoint_file: str, shipped_dir: Path) -> tuple[dict[str, Any], str]:
     """The payload behind a command's ``RUN`` argument and where it came from: ``"dir"`` (a run directory's
     ``checkpoint_file``), ``"file"`` (a checkpoint path) or ``"shipped"`` (a name in ``shipped_dir``)."""
@@ -60,7 +65,7 @@ def load_run_payload(run: str | Path, checkpoint_file: str, shipped_dir: Path) -
         return load_checkpoint(path / checkpoint_file), "dir"
     if path.is_file():
         return load_checkpoint(path), "file"
-    shipped = sorted(p.stem for p in shipped_dir.glob("*.pt"))
+    shipped = shipped_names(shipped_dir)
     if str(run) in shipped:
         return load_checkpoint(shipped_dir / f"{run}.pt"), "shipped"
     raise FileNotFoundError(f"{run}: not a run directory, checkpoint file or shipped name "

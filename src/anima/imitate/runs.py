@@ -12,6 +12,7 @@ from pathlib import Path
 
 import yaml
 
+from anima import checkpoint
 from anima.atomic import atomic_write_text
 from anima.checkpoint import load_checkpoint, load_run_payload, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
@@ -28,7 +29,7 @@ EXPORT_FORMAT = "anima.imitate.policy/1"
 
 
 def shipped_names() -> list[str]:
-    return sorted(p.stem for p in SHIPPED.glob("*.pt"))
+    return checkpoint.shipped_names(SHIPPED)
 
 
 def save_run_config(run: Path, cfg: ImitateConfig) -> None:

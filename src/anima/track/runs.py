@@ -13,8 +13,9 @@ from pathlib import Path
 import torch
 import yaml
 
+from anima import checkpoint
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint, load_run_payload, save_checkpoint
+from anima.checkpoint import load_run_payload, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError
 from anima.paths import PRETRAINED
@@ -29,7 +30,7 @@ SHIPPED_FORMAT = "anima.track.policy/1"
 
 
 def shipped_names() -> list[str]:
-    return sorted(p.stem for p in SHIPPED.glob("*.pt"))
+    return checkpoint.shipped_names(SHIPPED)
 
 
 def save_run_config(run: Path, cfg: TrackConfig) -> None:
@@ -57,8 +58,7 @@ def ship_tracker(run: str | Path, out: str | Path, info: dict | None = None) -> 
     Weight matrices are stored in float16 (half the bytes; ``load_state_dict`` casts them back), the
     normalizer statistics and other vectors in float32, since a rounded mean/std would shift every input.
     """
-    path = Path(run)
-    payload = load_checkpoint(path / CHECKPOINT_FILE if path.is_dir() else path)
+    payload, _ = load_run_payload(run, CHECKPOINT_FILE, SHIPPED)
     if payload.get("extra", {}).get("track") is None or payload.get("policy_kwargs") is None:
         raise CheckpointError(f"{run}: not a tracker checkpoint")
     weights = {k: (v.half() if _is_weight_matrix(v) else v) for k, v in payload["policy"].items()}
