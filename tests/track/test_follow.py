@@ -1,0 +1,44 @@
+"""follow_motion gives one simulated state per reference frame, in order, across the resets after falls."""
+
+import numpy as np
+import pytest
+
+from anima.metrics.imitation import mpjpe_mm
+from anima.paths import MOCAP_ASSETS
+from anima.sim.imitation import ImitationEnv
+from anima.track.follow import _reference_frame, follow_motion
+from anima.track.library import load_library
+from anima.track.runs import load_tracker
+
+
+@pytest.fixture(scope="module")
+def tracker_and_walk(tmp_path_factory):
+    cfg, policy, _ = load_tracker("tracker")
+    library = load_library([str(MOCAP_ASSETS / "02_01.amc")], cache_dir=tmp_path_factory.mktemp("cache"))
+    return cfg.env_config(), policy, library.motions[0]
+
+
+def _reference_qpos(env_cfg, motion) -> np.ndarray:
+    env = ImitationEnv(env_cfg, motions=[motion])
+    return np.concatenate([_reference_frame(env, t).ref_qpos for t in range(motion.num_frames)])
+
+
+def test_the_shipped_tracker_follows_the_walk_without_a_reset(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    followed = follow_motion(policy, env_cfg, walk)
+    assert followed.resets == [] and followed.num_frames == walk.num_frames == 86
+    np.testing.assert_allclose(followed.sim_qpos[0], followed.ref_qpos[0], atol=1e-9)
+    # root-relative 29.1 mm as in `anima track eval tracker` (test_shipped.py): it simulates, and it tracks
+    assert 5.0 < mpjpe_mm(followed.sim_positions, followed.ref_positions) < 45.0
+    assert followed.residual_force_n > 0.0
+
+
+def test_falls_are_reset_onto_the_reference_and_every_frame_stays_in_order(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    followed = follow_motion(policy, env_cfg, walk, residual=False)  # unaided, the shipped tracker falls
+    assert len(followed.resets) >= 1 and followed.num_frames == walk.num_frames
+    assert followed.residual_force_n == 0.0
+    np.testing.assert_allclose(followed.ref_qpos, _reference_qpos(env_cfg, walk), atol=1e-9)
+    for frame in followed.resets:  # the reset state is the reference; the frame before it had fallen away
+        np.testing.assert_allclose(followed.sim_qpos[frame], followed.ref_qpos[frame], atol=1e-9)
+        assert np.abs(followed.sim_qpos[frame - 1] - followed.ref_qpos[frame - 1]).max() > 1e-3
