@@ -42,3 +42,41 @@ def test_falls_are_reset_onto_the_reference_and_every_frame_stays_in_order(track
     for frame in followed.resets:  # the reset state is the reference; the frame before it had fallen away
         np.testing.assert_allclose(followed.sim_qpos[frame], followed.ref_qpos[frame], atol=1e-9)
         assert np.abs(followed.sim_qpos[frame - 1] - followed.ref_qpos[frame - 1]).max() > 1e-3
+
+
+def test_a_stop_rule_is_a_fall_at_the_step_it_fires(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    steps = {"n": 0}
+
+    def every_tenth_step(obs, policy) -> bool:
+        steps["n"] += 1
+        return steps["n"] % 10 == 0
+
+    followed = follow_motion(policy, env_cfg, walk, stop_when=every_tenth_step)
+    assert followed.resets == list(range(10, walk.num_frames - 1, 10))  # 10, 20, ..., 80 of 86 frames
+    assert followed.num_frames == walk.num_frames
+    for frame in followed.resets:
+        np.testing.assert_allclose(followed.sim_qpos[frame], followed.ref_qpos[frame], atol=1e-9)
+
+
+def test_zeroed_residual_angles_change_the_motion(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    short = walk.slice(0, 20)
+    tracked = follow_motion(policy, env_cfg, short)
+    straight_pd = follow_motion(policy, env_cfg, short, angle_residuals=False)
+    assert np.abs(tracked.sim_qpos[1:] - straight_pd.sim_qpos[1:]).max() > 1e-3
+    np.testing.assert_array_equal(tracked.sim_qpos, follow_motion(policy, env_cfg, short).sim_qpos)
+
+
+def test_a_chained_motion_goes_on_from_the_given_state(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    whole = follow_motion(policy, env_cfg, walk)
+    first = follow_motion(policy, env_cfg, walk.slice(0, 41))
+    # the same run while the 0.5 s of future frames the tracker sees lie inside both clips
+    np.testing.assert_allclose(first.sim_qpos[:26], whole.sim_qpos[:26], atol=1e-9)
+    state = (first.sim_qpos[-1], first.final_qvel)
+    second = follow_motion(policy, env_cfg, walk.slice(40), initial_state=state)
+    np.testing.assert_array_equal(second.sim_qpos[0], first.sim_qpos[-1])  # not the reference's frame 40
+    assert np.abs(second.sim_qpos[0] - second.ref_qpos[0]).max() > 1e-3
+    at_rest = follow_motion(policy, env_cfg, walk.slice(40, 45), initial_state=(state[0], 0.0 * state[1]))
+    assert np.abs(at_rest.sim_qpos[1] - second.sim_qpos[1]).max() > 1e-3  # the given velocity is used

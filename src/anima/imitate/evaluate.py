@@ -3,6 +3,7 @@ the simulated joints with the reference (metrics defined in :mod:`anima.metrics.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,15 +27,28 @@ class Episode:
     fell: bool
     unstable: bool
     expected_frames: int
+    final_qvel: np.ndarray | None = None  # [nv] the simulated velocity at the last recorded frame
+
+
+StopRule = Callable[[np.ndarray, GaussianMLPPolicy], bool]
 
 
 def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float = 0.0, seed: int = 0,
-                residual: bool = True, clip: int = 0, start_frame: int = 0) -> Episode:
-    """One deterministic episode from ``start_frame`` (default the first) of ``clip`` (of the env's library),
-    optionally with noisy initial joint velocities. ``residual=False`` zeroes the residual-force part of
-    every action: what the policy tracks without help."""
+                residual: bool = True, clip: int = 0, start_frame: int = 0, angle_residuals: bool = True,
+                initial_state: tuple[np.ndarray, np.ndarray] | None = None,
+                stop_when: StopRule | None = None) -> Episode:
+    """One deterministic episode from ``start_frame`` (default the first) of ``clip`` (of the env's library).
+
+    ``qvel_noise``: noisy initial joint velocities. ``initial_state``: (qpos, qvel) to start from instead of
+    the reference's state at ``start_frame`` (to chain episodes). ``residual=False`` zeroes the residual-force
+    part of every action: what the policy tracks without help. ``angle_residuals=False`` zeroes the residual
+    target angles (PD straight to the reference). ``stop_when(observation, policy)``, checked after every
+    step, ends the episode as a fall when it returns True (a fail-safe, e.g. on the value estimate)."""
     obs, _ = env.reset(seed=seed, options={"start_frame": start_frame, "clip": clip})
     vec = env.vec
+    if initial_state is not None:
+        vec.set_state(0, np.asarray(initial_state[0], dtype=np.float64), np.asarray(initial_state[1], dtype=np.float64))
+        obs = vec.observe()[0]
     if qvel_noise > 0:
         qvel = env.qvel.copy()
         qvel[6:] += np.random.default_rng(seed).normal(0.0, qvel_noise, env.model.nv - 6)
@@ -49,6 +63,8 @@ def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float 
         action = np.clip(action, env.action_space.low, env.action_space.high)
         if not residual:
             action[vec.num_hinges:] = 0.0
+        if not angle_residuals:
+            action[:vec.num_hinges] = 0.0
         obs, _, term, trunc, info = env.step(action)
         if info["sim_unstable"]:
             unstable = fell = True
@@ -65,10 +81,13 @@ def run_episode(policy: GaussianMLPPolicy, env: ImitationEnv, qvel_noise: float 
             break
         if trunc:
             break
+        if stop_when is not None and stop_when(obs, policy):
+            fell = True
+            break
     expected = int(vec.horizon()[0] - vec.episode_start[0]) + 1
     return Episode(np.array(sim), np.array(ref), np.array(sim_q), np.array(ref_q), ret,
                    float(np.mean(forces)) if forces else 0.0, float(np.mean(torques)) if torques else 0.0,
-                   fell, unstable, expected)
+                   fell, unstable, expected, env.qvel.copy())
 
 
 def body_weight_newtons(env: ImitationEnv) -> float:

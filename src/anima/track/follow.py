@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anima.imitate.evaluate import Episode, run_episode
+from anima.imitate.evaluate import Episode, StopRule, run_episode
 from anima.motion import Motion
 from anima.rl import GaussianMLPPolicy
 from anima.sim.imitation import ImitationConfig, ImitationEnv
@@ -27,6 +27,7 @@ class FollowedMotion:
     ref_qpos: np.ndarray  # [T, nq] the reference as MuJoCo qpos
     resets: list[int]  # reference frames at which the humanoid was put back on the reference
     residual_force_n: float  # mean residual force magnitude over the simulated steps, N
+    final_qvel: np.ndarray  # [nv] the simulated velocity at the last frame (with sim_qpos[-1]: the state to go on from)
 
     @property
     def num_frames(self) -> int:
@@ -45,13 +46,21 @@ def _reference_frame(env: ImitationEnv, frame: int) -> Episode:
     vec = env.vec
     vec.t[0] = frame
     q, x = vec.reference_qpos()[None], vec.reference_positions()[None]
-    return Episode(x, x, q, q, 0.0, 0.0, 0.0, False, False, 1)
+    f, _ = vec.ref.index(vec.t[:1], vec.clip[:1])
+    return Episode(x, x, q, q, 0.0, 0.0, 0.0, False, False, 1, vec.ref.qvel[f[0]].copy())
 
 
-def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: Motion,
-                  residual: bool = True) -> FollowedMotion:
+def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: Motion, residual: bool = True,
+                  angle_residuals: bool = True, initial_state: tuple[np.ndarray, np.ndarray] | None = None,
+                  stop_when: StopRule | None = None) -> FollowedMotion:
     """Track ``motion`` (on ``env_cfg.humanoid``'s skeleton) from its first to its last frame, resetting to
-    the reference at every fall. ``residual=False`` zeroes the residual forces (the unaided humanoid)."""
+    the reference at every fall.
+
+    ``residual=False`` zeroes the residual forces (the unaided humanoid); ``angle_residuals=False`` zeroes the
+    residual target angles (PD straight to the reference). ``initial_state`` (qpos, qvel) starts the humanoid
+    there instead of on the reference's first frame (to chain motions: pass the previous result's
+    ``sim_qpos[-1]`` and ``final_qvel``). ``stop_when(observation, policy)`` returning True counts as a
+    fall: the humanoid is reset onto the reference there (a fail-safe)."""
     if motion.num_frames < 2:
         raise ValueError(f"{motion.name}: a motion to follow needs at least 2 frames, got {motion.num_frames}")
     if abs(motion.fps - env_cfg.policy_hz) > 1e-6:
@@ -62,7 +71,9 @@ def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: M
         resets: list[int] = []
         start, last = 0, motion.num_frames - 1
         while start < last:
-            episode = run_episode(policy, env, clip=0, start_frame=start, residual=residual)
+            episode = run_episode(policy, env, clip=0, start_frame=start, residual=residual,
+                                  angle_residuals=angle_residuals, stop_when=stop_when,
+                                  initial_state=initial_state if start == 0 else None)
             kept = _kept_frames(episode)
             parts.append((episode, kept))
             start += kept
@@ -79,4 +90,4 @@ def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: M
         sim_positions=np.concatenate([e.sim_positions[:k] for e, k in parts]),
         ref_positions=np.concatenate([e.ref_positions[:k] for e, k in parts]),
         ref_qpos=np.concatenate([e.ref_qpos[:k] for e, k in parts]),
-        resets=resets, residual_force_n=force)
+        resets=resets, residual_force_n=force, final_qvel=parts[-1][0].final_qvel)
