@@ -9,6 +9,9 @@
   printed for the learning-curve plot only; it never enters the choice.
 - ``--ship``: write that checkpoint as the shipped tracker (``assets/pretrained/track/tracker.pt``,
   :func:`anima.track.runs.ship_tracker`).
+- ``--ablation NAME=RUN`` (repeatable): the equal-steps table. Each ablation run holds ``eval-val.json`` and
+  ``eval-test.json`` (``anima track eval RUN --json`` on RUN's validation carve and the test split); the main
+  run's row is its curve row at the same iteration count.
 - ``--final``: evaluate the shipped tracker once on the train split, the test split (per category) and the
   clips of other skeletons: the iClone-rig BVH of CMU subjects 01-07 (split into takes that are in
   cmu_amc_large's train split, i.e. the same capture on another rig, and takes that are not) and the
@@ -59,6 +62,29 @@ def curve_table(val: list[dict], test: list[dict]) -> str:
         lines.append(f"| {v['train_minutes'] / 60:.2f} | {v['iterations']} | {v['success_rate']:.3f} | "
                      f"{v['mpjpe_mm']:.1f} | {t['success_rate']:.3f} | {t['mpjpe_mm']:.1f} | "
                      f"{t['mpjpe_global_mm']:.1f} | {t['success_rate_no_residual']:.3f} |")
+    return "\n".join(lines)
+
+
+def ablation_table(main_val: list[dict], main_test: list[dict], ablations: list[str]) -> str:
+    """Main run vs each ablation at the ablations' iteration count (val and test, success and MPJPE)."""
+    rows = []
+    for spec in ablations:
+        name, _, run = spec.partition("=")
+        val, test = (json.loads((Path(run) / f"eval-{split}.json").read_text()) for split in ("val", "test"))
+        rows.append((name, val, test))
+    iterations = {val["iterations"] for _, val, _ in rows}
+    if len(iterations) != 1:
+        raise SystemExit(f"ablations at different iteration counts: {sorted(iterations)}")
+    steps = iterations.pop()
+    main = [(v, t) for v, t in zip(main_val, main_test, strict=False) if v["iterations"] == steps]
+    if not main:
+        raise SystemExit(f"the main run has no curve row at {steps} iterations")
+    rows.insert(0, ("main (RFC-implicit, K = 5 frames)", *main[0]))
+    lines = ["| variant | iterations | val success | val MPJPE mm | test success | test MPJPE mm | "
+             "test success w/o residual |", "|---|---|---|---|---|---|---|"]
+    lines += [f"| {name} | {v['iterations']} | {v['success_rate']:.3f} | {v['mpjpe_mm']:.1f} | "
+              f"{t['success_rate']:.3f} | {t['mpjpe_mm']:.1f} | {t['success_rate_no_residual']:.3f} |"
+              for name, v, t in rows]
     return "\n".join(lines)
 
 
@@ -117,12 +143,15 @@ def main() -> None:
     ap.add_argument("--final", action="store_true")
     ap.add_argument("--data", type=Path, default=Path("../shared/data"))
     ap.add_argument("--out", type=Path, default=Path("docs/results/track"))
+    ap.add_argument("--ablation", action="append", default=[], metavar="NAME=RUN")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     val, test = read_curve(args.run / "curve-val.jsonl"), read_curve(args.run / "curve-test.jsonl")
     print(curve_table(val, test))
     if val:
         plot_curve(val, test, args.out / "learning_curve.png")
+    if args.ablation:
+        print(ablation_table(val, test, args.ablation))
     checkpoint, row = pick_checkpoint(args.run, val)
     print(f"picked on validation: {checkpoint.name} (val success {row['success_rate']:.3f}, "
           f"MPJPE {row['mpjpe_mm']:.1f} mm)")
@@ -137,6 +166,7 @@ def main() -> None:
                 "deepmimic": ([str(args.data / "mocap/deepmimic/motions")], None)}
         jobs.update({name: ([str(path)], None) for name, path in iclone_lists(args.data, args.run).items()})
         evaluate_all(SHIPPED, jobs, args.out)
+
 
 if __name__ == "__main__":
     main()
