@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from anima.metrics.synthesis import HORIZON, fae, mae, segment_apd, synthesis_scores
+from anima.metrics.synthesis import HORIZON, fae, foot_sliding_mm, mae, segment_apd, synthesis_scores
 
 D = 4
 
@@ -81,3 +81,21 @@ def test_scores_average_windows():
     assert scores["mae"] == pytest.approx(2.0)
     assert scores["fae"] == pytest.approx(2.0)
     assert scores["apd"] == 0.0
+
+
+def test_foot_sliding_averages_only_steps_with_the_foot_down_in_both_frames():
+    xy = np.zeros((4, 2, 2))
+    xy[:, 0, 0] = [0.0, 0.003, 0.007, 0.107]  # foot 0 slides 3 mm, 4 mm, then lifts and travels 100 mm
+    xy[:, 1, 1] = [0.0, 0.5, 0.5, 0.5]  # foot 1 swings 0.5 m in the air, then stands still
+    height = np.array([[0.0, 0.3], [0.01, 0.0], [0.015, 0.0], [0.2, 0.0]])
+    # pairs with contact in both frames: foot 0 steps 1, 2 (3 mm, 4 mm); foot 1 steps 2, 3 (0 mm, 0 mm)
+    assert foot_sliding_mm(xy, height) == pytest.approx((3 + 4 + 0 + 0) / 4)
+    # a step into a reset is not a slide; a higher contact threshold counts foot 0's last step too
+    assert foot_sliding_mm(xy, height, continuous=np.array([True, False, True])) == pytest.approx(3 / 2)
+    assert foot_sliding_mm(xy, height, contact_height=0.25) == pytest.approx((3 + 4 + 100 + 0 + 0) / 5)
+
+
+def test_foot_sliding_is_nan_without_contact_and_checks_shapes():
+    assert np.isnan(foot_sliding_mm(np.zeros((3, 2, 2)), np.ones((3, 2))))
+    with pytest.raises(ValueError, match="continuous"):
+        foot_sliding_mm(np.zeros((3, 2, 2)), np.zeros((3, 2)), continuous=np.ones(3, bool))

@@ -11,7 +11,9 @@ a shorter or longer trajectory is an error, not silently scored.
 - for a stochastic method both are averaged over its K samples (the mean, never the best of K), and a
   method's score is the mean over windows of its per-window values;
 - ``APD`` of 2 s segments: the mean pairwise L2 distance between the K flattened ``[F, D]`` segments of
-  one context (:func:`anima.metrics.forecast.apd`, the same definition in radians), for distinct seeds.
+  one context (:func:`anima.metrics.forecast.apd`, the same definition in radians), for distinct seeds;
+- ``foot_sliding_mm`` of a simulated motion: the mean horizontal displacement per 30 Hz frame of a foot
+  geom that touches the floor in both frames (:func:`foot_sliding_mm`).
 """
 
 from __future__ import annotations
@@ -72,3 +74,37 @@ def synthesis_scores(preds: np.ndarray, gts: np.ndarray) -> dict[str, float]:
         "fae": float(np.mean([fae(p, g) for p, g in zip(preds, gts, strict=True)])),
         "apd": float(np.mean([segment_apd(p) for p in preds])),
     }
+
+
+CONTACT_HEIGHT = 0.02
+"""m: a foot geom whose lowest surface point is at most this high touches the floor (contact solvers let
+geoms sink a few mm in, and a foot resting on the floor never sits exactly at z = 0)."""
+
+
+def foot_sliding_mm(foot_xy: np.ndarray, foot_height: np.ndarray, continuous: np.ndarray | None = None,
+                    contact_height: float = CONTACT_HEIGHT) -> float:
+    """Foot sliding: the mean horizontal displacement (mm per frame) of a foot geom's center between two
+    consecutive frames in both of which it touches the floor (lowest point <= ``contact_height`` m).
+
+    Args:
+        foot_xy: ``[T, F, 2]`` horizontal positions of the F foot geoms' centers, m.
+        foot_height: ``[T, F]`` height of each geom's lowest surface point above the floor, m.
+        continuous: ``[T - 1]`` bool, whether the step into each frame was simulated; a step into a reset
+            (the body put back on a reference) is not a slide and is skipped. Default: all steps.
+
+    Returns NaN when no foot touched the floor in two consecutive frames (there is nothing to measure).
+    """
+    foot_xy, foot_height = np.asarray(foot_xy, dtype=np.float64), np.asarray(foot_height, dtype=np.float64)
+    if foot_xy.ndim != 3 or foot_xy.shape[2] != 2 or foot_height.shape != foot_xy.shape[:2]:
+        raise ValueError(f"need foot_xy [T, F, 2] and foot_height [T, F], got {foot_xy.shape} and {foot_height.shape}")
+    touching = foot_height <= contact_height
+    pairs = touching[1:] & touching[:-1]
+    if continuous is not None:
+        continuous = np.asarray(continuous, dtype=bool)
+        if continuous.shape != (len(foot_xy) - 1,):
+            raise ValueError(f"continuous must be [T - 1] = [{len(foot_xy) - 1}], got {continuous.shape}")
+        pairs &= continuous[:, None]
+    if not pairs.any():
+        return float("nan")
+    steps = np.linalg.norm(np.diff(foot_xy, axis=0), axis=2)
+    return float(1000.0 * steps[pairs].mean())
