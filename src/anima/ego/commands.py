@@ -47,9 +47,13 @@ def _eval(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     seqs = load_folder(args.data)  # a wrong folder fails before the weights load
-    res = evaluate(load_model(args.run), seqs, method=args.method)
+    est = load_model(args.run)
+    if args.method == "tracked":
+        res, extra = _eval_tracked(args, est, seqs)
+    else:
+        res, extra = evaluate(est, seqs, method=args.method), {}
     out = {**res["metrics"], "sequences": res["sequences"], "frames": res["frames"], "method": args.method,
-           "task": args.task, "run": str(args.run or "shipped")}
+           "task": args.task, "run": str(args.run or "shipped"), **extra}
     if args.per_sequence:
         out["per_sequence"] = res["per_sequence"]
     if args.json:
@@ -57,6 +61,34 @@ def _eval(args: argparse.Namespace) -> int:
     else:
         for key, val in out.items():
             print(f"  {key:14s} {val:.4f}" if isinstance(val, float) else f"  {key:14s} {val}")
+    return 0
+
+
+def _eval_tracked(args: argparse.Namespace, est, seqs) -> tuple[dict, dict]:
+    from anima.ego.tracked import Tracker, evaluate_tracked, load_threshold
+
+    tracker = Tracker.load(args.tracker)
+    threshold = None if args.failsafe == "none" else load_threshold(args.failsafe, est, tracker)
+    res = evaluate_tracked(est, tracker, seqs, threshold)
+    return res, {"tracker": args.tracker, "tracker_fingerprint": tracker.fingerprint, "failsafe_threshold": threshold,
+                 "tracking_ms_per_frame": res["tracking_ms_per_frame"]}
+
+
+def _failsafe(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.ego.dataset import load_folder
+    from anima.ego.posereg import load_model
+    from anima.ego.tracked import Tracker, calibrate, save_calibration
+
+    torch.set_num_threads(args.threads)
+    seqs = load_folder(args.data)
+    record = calibrate(load_model(args.run), Tracker.load(args.tracker), seqs, kappa=args.kappa)
+    record.update(data=str(args.data), run=str(args.run or "shipped"), tracker_name=args.tracker)
+    save_calibration(args.out, record)
+    print(f"wrote {args.out}: typical value (median over {record['steps']} steps of {record['takes']} takes) "
+          f"{record['typical_value']:.4f}, threshold {record['threshold']:.4f} (kappa {record['kappa']}), "
+          f"{record['falls']} falls")
     return 0
 
 
@@ -76,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.ego.config import EVAL_BASELINES, METHODS, TASKS, RenderConfig, TrainConfig
+    from anima.ego.config import EVAL_BASELINES, KAPPA, METHODS, SHIPPED_FAILSAFE, TASKS, RenderConfig, TrainConfig
     from anima.ego.dataset import __doc__ as schema
 
     top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
@@ -110,12 +142,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, help="folder of sequences")
     p.add_argument("--task", choices=TASKS, default="estimate")
     p.add_argument("--method", choices=METHODS + EVAL_BASELINES, default="posereg",
-                   help="posereg, or mean-pose: the run's training mean angles at every frame (ignores the video)")
-    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
+                   help="posereg; mean-pose: the run's training mean angles at every frame (ignores the video); "
+                        "tracked: PoseReg's estimate followed in physics by the universal tracker, value-based "
+                        "fail-safe (adds n_reset, n_failsafe, n_fall)")
+    p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
+    _tracker_flags(p)
+    p.add_argument("--failsafe", default=str(SHIPPED_FAILSAFE),
+                   help="fail-safe calibration from `anima ego failsafe` (default: the shipped one), or none")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--per-sequence", action="store_true", help="also give each sequence's metrics")
     p.set_defaults(func=_eval)
+
+    p = sub.add_parser("failsafe", help="calibrate the value-based fail-safe on training takes (typical value)",
+                       description="The median value of the tracker's critic over every step of it following "
+                                   "PoseReg's estimates of the training takes (no fail-safe); `ego eval --method "
+                                   "tracked` resets when V(s) < kappa x that median (module anima.ego.tracked).",
+                       epilog="example: anima ego failsafe --data runs/ego/data/cross/train -o failsafe.json")
+    p.add_argument("--data", required=True, help="folder of training sequences (never the test folder)")
+    p.add_argument("-o", "--out", required=True, help="calibration .json")
+    p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
+    _tracker_flags(p)
+    p.add_argument("--kappa", type=float, default=KAPPA, help="reset when V(s) < kappa x the typical value")
+    p.add_argument("--threads", type=int, default=1)
+    p.set_defaults(func=_failsafe)
 
     p = sub.add_parser("run", help="a head-camera video -> the estimated body beside it (mp4)",
                        epilog="example: anima ego run runs/ego/data/cross/test/headcam/07_00.mp4 -o est.mp4 "
@@ -125,3 +175,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
     p.add_argument("--threads", type=int, default=1)
     p.set_defaults(func=_run)
+
+
+def _tracker_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tracker", default="tracker",
+                   help="universal tracker: shipped name, run directory or checkpoint (method tracked)")

@@ -6,13 +6,20 @@ import dataclasses
 
 from anima.config import option
 from anima.errors import ConfigError
+from anima.paths import PRETRAINED
 
 TASKS = ("estimate",)
 """``--task`` values built so far (forecasting comes with the estimation policy, part 2)."""
 METHODS = ("posereg",)
-"""``--method`` values built so far (egopose and vgail need the universal tracker, part 2)."""
-EVAL_BASELINES = ("mean-pose",)
-"""Extra ``eval --method`` values: ``mean-pose`` predicts the training mean angles at every frame."""
+"""``train --method`` values built so far (the thesis's estimation policy, egopose, and vgail are not built)."""
+EVAL_BASELINES = ("mean-pose", "tracked")
+"""Extra ``eval --method`` values: ``mean-pose`` predicts the training mean angles at every frame; ``tracked`` is
+PoseReg's estimate followed by the universal tracker in physics, with the value-based fail-safe
+(:mod:`anima.ego.tracked`)."""
+KAPPA = 0.6
+"""The thesis's value-based fail-safe ratio (digest §7.2): reset when V(s) < KAPPA x the typical value."""
+SHIPPED_FAILSAFE = PRETRAINED / "ego" / "failsafe.json"
+"""The fail-safe calibration of the shipped PoseReg and tracker (``anima ego failsafe``)."""
 
 
 @dataclasses.dataclass(frozen=True)
