@@ -42,3 +42,12 @@ def test_run_writes_the_estimate_beside_the_input(tmp_path: Path):
 
     frames = imageio.mimread(tmp_path / "out.mp4")
     assert len(frames) == 4 and frames[0].shape == (192, 384, 3)
+
+
+def test_run_with_the_tracker_shows_the_simulated_humanoid(tmp_path: Path):
+    from anima.ego.tracked import Tracker
+
+    info = run_video(_estimator(), _video(tmp_path / "cam.mp4", 64, 30.0, frames=6), tmp_path / "sim.mp4",
+                     tracker=Tracker.load())
+    assert info["frames"] == 6 and info["track_ms"] > 0 and 0 < info["full_loop_fps"] < info["loop_fps"]
+    assert info["n_failsafe"] == 0  # no threshold, no fail-safe resets

@@ -99,16 +99,27 @@ def _run(args: argparse.Namespace) -> int:
     from anima.ego.viz import run_video
 
     torch.set_num_threads(args.threads)
-    info = run_video(load_model(args.run), args.video, args.output)
+    est = load_model(args.run)
+    tracker = threshold = None
+    if args.method == "tracked":
+        from anima.ego.tracked import Tracker, load_threshold
+
+        tracker = Tracker.load(args.tracker)
+        threshold = None if args.failsafe == "none" else load_threshold(args.failsafe, est, tracker)
+    info = run_video(est, args.video, args.output, tracker=tracker, threshold=threshold)
     print(f"wrote {args.output}: {info['frames']} frames; estimation loop (flow + encoder) "
           f"{info['loop_fps']:.0f} frames per CPU second on {args.threads} thread(s): flow {info['flow_ms']:.2f} ms, "
           f"encoder {info['encode_ms']:.2f} ms per frame; BiLSTM + MLP {info['decode_ms']:.2f} ms per frame")
+    if tracker is not None:
+        print(f"tracker (policy + simulation) {info['track_ms']:.2f} ms per frame; whole loop "
+              f"{info['full_loop_fps']:.0f} frames per CPU second; {info['n_reset']} resets "
+              f"({info['n_failsafe']} by the fail-safe)")
     return 0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.ego.config import EVAL_BASELINES, KAPPA, METHODS, SHIPPED_FAILSAFE, TASKS, RenderConfig, TrainConfig
+    from anima.ego.config import EVAL_BASELINES, KAPPA, METHODS, TASKS, RenderConfig, TrainConfig
     from anima.ego.dataset import __doc__ as schema
 
     top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
@@ -147,8 +158,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "fail-safe (adds n_reset, n_failsafe, n_fall)")
     p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
     _tracker_flags(p)
-    p.add_argument("--failsafe", default=str(SHIPPED_FAILSAFE),
-                   help="fail-safe calibration from `anima ego failsafe` (default: the shipped one), or none")
+    _failsafe_flag(p)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--per-sequence", action="store_true", help="also give each sequence's metrics")
@@ -172,7 +182,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               "(the input must match the virtual camera: square, the model's size, 30 fps)")
     p.add_argument("video", help="head-camera mp4: square frames of the model's size, 30 fps")
     p.add_argument("-o", "--output", required=True, help="output .mp4")
-    p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped weights)")
+    p.add_argument("--method", choices=("posereg", "tracked"), default="tracked",
+                   help="tracked: the simulated humanoid following PoseReg's estimate (default); posereg: the "
+                        "kinematic estimate")
+    p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
+    _tracker_flags(p)
+    _failsafe_flag(p)
     p.add_argument("--threads", type=int, default=1)
     p.set_defaults(func=_run)
 
@@ -180,3 +195,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _tracker_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tracker", default="tracker",
                    help="universal tracker: shipped name, run directory or checkpoint (method tracked)")
+
+
+def _failsafe_flag(p: argparse.ArgumentParser) -> None:
+    from anima.ego.config import SHIPPED_FAILSAFE
+
+    p.add_argument("--failsafe", default=str(SHIPPED_FAILSAFE),
+                   help="fail-safe calibration from `anima ego failsafe` (default: the shipped one), or none")

@@ -5,13 +5,16 @@ The input must look like the virtual head camera (:mod:`anima.ego.world`): squar
 the previous frame, then the CNN encoder on that one flow (batch 1); both are timed in CPU seconds of this
 process. The BiLSTM and MLP then run over the whole video (offline estimation; a live system would use a
 short look-ahead buffer, thesis ch. 7), and the root path is integrated from the estimated heading-frame
-velocities (:func:`anima.ego.state.qpos_from_state`), starting at the origin.
+velocities (:func:`anima.ego.state.qpos_from_state`), starting at the origin. With ``--method tracked`` the
+body shown is instead the simulated humanoid: the universal tracker following that estimate in physics, with the
+value-based fail-safe (:mod:`anima.ego.tracked`).
 """
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -21,6 +24,9 @@ from anima.ego.flow import FlowComputer
 from anima.ego.posereg import Estimator
 from anima.ego.state import qpos_from_state
 from anima.errors import MalformedFileError
+
+if TYPE_CHECKING:
+    from anima.ego.tracked import Tracker
 
 FPS_TOLERANCE = 0.5  # frames/s: 29.97 passes, 25 or 60 does not
 VIEW_SIZE = 192  # px, each half of the output video
@@ -74,7 +80,8 @@ def estimate_live(est: Estimator, frames: np.ndarray) -> tuple[np.ndarray, dict[
     return z * est.stats.state_std + est.stats.state_mean, timing
 
 
-def render_estimate(qpos: np.ndarray, frames: np.ndarray, out: str | Path) -> None:
+def render_estimate(qpos: np.ndarray, frames: np.ndarray, out: str | Path,
+                    label: str = "head camera | PoseReg estimate") -> None:
     """The input frames (scaled up) beside the estimated body on a checkered floor, one mp4 at 30 fps."""
     import mujoco
 
@@ -98,7 +105,7 @@ def render_estimate(qpos: np.ndarray, frames: np.ndarray, out: str | Path) -> No
         bodies = render_frames(renderer, data, range(len(qpos)), set_state)
         pairs = (np.concatenate([_fit(np.kron(f, np.ones((scale, scale, 1), np.uint8))), body], axis=1)
                  for f, body in zip(frames, bodies, strict=True))
-        write_video(out, (caption(p, "head camera | PoseReg estimate") for p in pairs), FPS)
+        write_video(out, (caption(p, label) for p in pairs), FPS)
     finally:
         renderer.close()
 
@@ -111,9 +118,25 @@ def _fit(image: np.ndarray) -> np.ndarray:
     return canvas
 
 
-def run_video(est: Estimator, video: str | Path, out: str | Path) -> dict[str, float]:
-    """Estimate the body in a head-camera video and write the side-by-side mp4; returns frames and timings."""
+def run_video(est: Estimator, video: str | Path, out: str | Path, tracker: Tracker | None = None,
+              threshold: float | None = None) -> dict[str, float]:
+    """Estimate the body in a head-camera video and write the side-by-side mp4; returns frames and timings.
+
+    With a ``tracker``, the body shown is the simulated humanoid following PoseReg's estimate
+    (:mod:`anima.ego.tracked`, fail-safe at ``threshold``), and the timings include that tracking."""
     frames = read_headcam(video, est.net.arch.size)
     states, timing = estimate_live(est, frames)
-    render_estimate(qpos_from_state(states, FPS), frames, out)
-    return {"frames": len(frames), **timing}
+    if tracker is None:
+        render_estimate(qpos_from_state(states, FPS), frames, out)
+        return {"frames": len(frames), **timing}
+    from anima.ego.tracked import follow_estimate
+
+    start = time.process_time()
+    followed, watch = follow_estimate(tracker, states, FPS, Path(video).stem, threshold)
+    track_s = time.process_time() - start
+    n = len(frames)
+    loop_s = n / timing["loop_fps"] + n * timing["decode_ms"] / 1e3 + track_s
+    render_estimate(followed.sim_qpos, frames, out,
+                    label=f"head camera | simulated humanoid (PoseReg + tracker), {len(followed.resets)} resets")
+    return {"frames": n, **timing, "track_ms": 1e3 * track_s / n, "full_loop_fps": n / max(loop_s, 1e-9),
+            "n_reset": len(followed.resets), "n_failsafe": watch.fired}
