@@ -1,13 +1,15 @@
-"""``anima synthesize train | eval | splits``: the kinematic policy kappa and its baselines (part 1).
+"""``anima synthesize [RUN] --minutes M -o OUT.mp4`` (endless dual-policy synthesis) and ``anima synthesize
+train | eval | splits`` (kappa, its baselines, the tracked rows).
 
 Only parsing lives here; torch and the models are imported inside the command functions.
-``python3 -m anima.synthesize.commands ACTION ...`` runs the same group without the ``anima`` dispatcher.
+``python3 -m anima.synthesize.commands ...`` runs the same group without the ``anima`` dispatcher.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -41,7 +43,7 @@ def _eval(args: argparse.Namespace) -> int:
     from anima.errors import ConfigError
     from anima.synthesize.checkpoints import Predictor, shipped_path
     from anima.synthesize.data import load_protocol
-    from anima.synthesize.evaluate import SAMPLES, score_windows
+    from anima.synthesize.evaluate import SAMPLES, score_windows, spread_subset
     from anima.synthesize.models import MODELS
 
     torch.set_num_threads(args.threads)
@@ -53,20 +55,79 @@ def _eval(args: argparse.Namespace) -> int:
         chosen[predictor.name] = Path(run)
     data = load_protocol(args.protocol)
     windows = data.test_windows if args.split == "test" else data.val_windows
+    total = len(windows)
+    if args.windows:  # evenly spaced by position in the split, never chosen by their scores
+        windows = spread_subset(windows, args.windows)
     results = {}
     for name, where in chosen.items():
         if Path(where).exists():
             results[name] = score_windows(Predictor.load(where), windows, samples=SAMPLES, seed=args.seed)
     if not results:
         raise FileNotFoundError(f"no {args.protocol} model found (shipped or given)")
+    if args.physics:
+        results.update(_tracked_rows(Path(chosen["kappa"]), args.tracker, windows, args.seed))
     if args.json:
         print(json.dumps(results))
         return 0
-    print(f"protocol {args.protocol}, {len(windows)} {args.split} windows, {SAMPLES} samples for kappa, "
-          "joint angles (rad), 2 s horizon")
+    print(f"protocol {args.protocol}, {len(windows)} of {total} {args.split} windows, {SAMPLES} samples for kappa "
+          f"and the tracked rows, joint angles (rad), 2 s horizon")
     for name, scores in results.items():
-        print(f"  {name:7s} MAE {scores['mae']:.3f}  FAE {scores['fae']:.3f}  APD {scores['apd']:.3f}"
-              f"  ({chosen[name]})")
+        tracked = f"  resets {scores['resets']:.0f} in {scores['tracked']:.0f} tracked" if "resets" in scores else ""
+        print(f"  {name:11s} MAE {scores['mae']:.3f}  FAE {scores['fae']:.3f}  APD {scores['apd']:.3f}"
+              f"  ({chosen.get(name, f'kappa + {args.tracker}')}){tracked}")
+    return 0
+
+
+def _tracked_rows(kappa: Path, tracker: str, windows, seed: int) -> dict[str, dict[str, float]]:
+    """The ``anima``, ``no_resforce`` and ``no_addact`` rows: kappa's samples followed by the tracker."""
+    from anima.synthesize.checkpoints import Predictor
+    from anima.synthesize.evaluate import SAMPLES
+    from anima.synthesize.physics import score_tracked
+    from anima.track.runs import load_tracker
+
+    if not kappa.exists():
+        raise FileNotFoundError(f"{kappa}: no kappa model for the tracked rows")
+    cfg, policy, _ = load_tracker(tracker)
+    return score_tracked(Predictor.load(kappa), policy, cfg.env_config(), windows, SAMPLES, seed)
+
+
+def _synthesize(args: argparse.Namespace) -> int:
+    import numpy as np
+    import torch
+
+    from anima.config import config_from_args
+    from anima.errors import ConfigError
+    from anima.paths import MOCAP_ASSETS
+    from anima.synthesize.checkpoints import Predictor, shipped_path
+    from anima.synthesize.config import SynthesisConfig
+    from anima.synthesize.data import FPS, FUTURE, HUMANOID
+    from anima.synthesize.endless import render_synthesis, start_frames, summary, synthesize
+    from anima.track.library import load_library
+    from anima.track.runs import load_tracker
+
+    cfg = config_from_args(SynthesisConfig, args)
+    torch.set_num_threads(1)
+    predictor = Predictor.load(args.run or shipped_path(cfg.protocol, "kappa"))
+    if predictor.name != "kappa":
+        raise ConfigError(f"{args.run}: endless synthesis needs a kappa model, not {predictor.name}")
+    track_cfg, policy, _ = load_tracker(cfg.tracker)
+    env_cfg = track_cfg.env_config()
+    if env_cfg.humanoid != HUMANOID:
+        raise ConfigError(f"{cfg.tracker}: the tracker drives {env_cfg.humanoid}, kappa's segments are {HUMANOID}")
+    clip = load_library([cfg.start or str(MOCAP_ASSETS / "02_01.amc")], humanoid=HUMANOID, fps=FPS,
+                        strict=True).motions[0]
+    start = start_frames(np.concatenate([clip.root_pos, clip.root_quat, clip.angles], axis=1), cfg.seed)
+    segments = math.ceil(cfg.minutes * 60.0 * FPS / FUTURE)
+    result = synthesize(predictor, policy, env_cfg, start, segments, cfg.seed)
+    stats = summary(result)
+    if args.out:
+        render_synthesis(result, args.out, f"seed {cfg.seed}", args.camera, cfg.width, cfg.height, args.shadows)
+    if args.json:
+        print(json.dumps(stats))
+    else:
+        print(f"{stats['sim_minutes']:.2f} simulated minutes, {stats['segments']} segments, {stats['falls']} falls, "
+              f"foot sliding {stats['foot_sliding_mm']:.1f} mm/frame, residual force "
+              f"{stats['residual_force_n']:.1f} N" + (f" -> {args.out}" if args.out else ""))
     return 0
 
 
@@ -87,14 +148,58 @@ def _splits(args: argparse.Namespace) -> int:
     return 0
 
 
+SYNTHESIZE = "synthesize"  # the hidden parser of ``anima synthesize RUN ...`` (endless synthesis from RUN)
+
+
+class _AnyName(dict):
+    """The subcommand choices, where any other first word is accepted (it is the RUN of endless synthesis)."""
+
+    def __contains__(self, name: object) -> bool:
+        return True
+
+
+class _ActionOrRun(argparse._SubParsersAction):
+    """``anima synthesize train|eval|splits ...`` as usual; ``anima synthesize RUN ...`` goes to endless
+    synthesis with ``RUN`` as its kappa (argparse alone cannot have an optional positional before actions)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.choices = _AnyName(self._name_parser_map)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if values[0] not in self._name_parser_map or values[0] == SYNTHESIZE:
+            values = [SYNTHESIZE, *values]
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _add_synthesis_flags(parser: argparse.ArgumentParser) -> None:
+    from anima.config import add_config_flags
+    from anima.render import add_camera_flags
+    from anima.synthesize.config import SynthesisConfig
+
+    add_config_flags(parser, SynthesisConfig)
+    add_camera_flags(parser)
+    parser.set_defaults(camera="track", func=_synthesize, run=None)
+    parser.add_argument("-o", "--out", default=None, help="MP4 of the humanoid and its generated reference")
+    parser.add_argument("--json", action="store_true",
+                        help="print sim_minutes, segments, falls, foot_sliding_mm, residual_force_n")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.synthesize.config import TrainConfig
 
-    top = subparsers.add_parser("synthesize", help="dual-policy motion synthesis: kinematic policy and baselines",
-                                epilog="example: anima synthesize eval --protocol mix --json")
-    sub = top.add_subparsers(dest="synthesize_command", metavar="ACTION")
-    top.set_defaults(func=lambda a: (top.print_help(), 2)[1])
+    top = subparsers.add_parser(
+        "synthesize", usage="anima synthesize [RUN] --minutes M [--seed S] [-o OUT.mp4] [--json] | ACTION ...",
+        help="dual-policy motion synthesis: endless synthesis, kinematic policy, baselines, tracked rows",
+        description="Endless synthesis: kappa (RUN, default the shipped mix model) proposes the next 2 s from "
+                    "the last 1 s of the simulated motion and the shipped tracker follows it, forever.",
+        epilog="examples: anima synthesize --minutes 1 -o walk_on.mp4; anima synthesize eval --protocol mix --json")
+    _add_synthesis_flags(top)
+    sub = top.add_subparsers(dest="synthesize_command", metavar="ACTION", action=_ActionOrRun)
+    p = sub.add_parser(SYNTHESIZE)  # no help: reached as ``anima synthesize RUN ...`` only, not listed
+    p.add_argument("run", help="kappa run folder or checkpoint")
+    _add_synthesis_flags(p)
 
     p = sub.add_parser("train", help="train kappa (CVAE), erd or aclstm on a protocol's training clips",
                        epilog="example: anima synthesize train --protocol mix --model kappa --out runs/mix-kappa "
@@ -104,7 +209,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly from its checkpoint")
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="MAE / FAE (10 samples averaged) and APD of every kinematic model",
+    p = sub.add_parser("eval", help="MAE / FAE (10 samples averaged) and APD of every kinematic model and of "
+                                    "kappa tracked in physics (anima, no_resforce, no_addact)",
                        epilog="example: anima synthesize eval --protocol cross --json")
     p.add_argument("runs", nargs="*", default=[], help="run dirs or checkpoints replacing the shipped ones")
     p.add_argument("--protocol", choices=("mix", "cross"), default="mix")
@@ -112,6 +218,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="val: the validation windows carved out of the training clips")
     p.add_argument("--seed", type=int, default=0, help="seed of kappa's latents")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--windows", type=int, default=0,
+                   help="score this many windows spread evenly over the split (0: all); the tracked rows cost "
+                        "10 x 90 simulated steps per window each")
+    p.add_argument("--physics", action=argparse.BooleanOptionalAction, default=True,
+                   help="also the tracked rows anima, no_resforce, no_addact (kappa's samples followed by the tracker)")
+    p.add_argument("--tracker", default="tracker", help="tracker run folder, checkpoint or shipped name")
     p.add_argument("--json", action="store_true", help="print one object keyed by method")
     p.set_defaults(func=_eval)
 

@@ -50,3 +50,24 @@ class TrainConfig:
             raise ConfigError("ac_self and erd_noise must be >= 0")
         if self.minutes is not None and self.minutes <= 0:
             raise ConfigError("minutes must be positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class SynthesisConfig:
+    """Everything endless synthesis (``anima synthesize [RUN] --minutes M``) needs besides kappa's RUN."""
+
+    minutes: float = option(1.0, "minutes of simulated motion (whole 2 s segments, rounded up)")
+    seed: int = option(0, "seed of the start frame and of kappa's latents")
+    protocol: str = option("mix", "whose shipped kappa (mix | cross) proposes the motion when no RUN is given")
+    start: str = option("", "clip whose frames start it, at a seeded random frame ('': the shipped walk 02_01)")
+    tracker: str = option("tracker", "tracker run folder, checkpoint or shipped name")
+    width: int = option(480, "video width (px)")
+    height: int = option(360, "video height (px)")
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ConfigError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        if self.minutes <= 0:
+            raise ConfigError("minutes must be positive")
+        if self.width < 16 or self.height < 16:
+            raise ConfigError("width and height must be >= 16 px")

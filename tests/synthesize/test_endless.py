@@ -1,0 +1,136 @@
+"""The dual loop on the shipped models: seeds, seams from the simulated state, falls, foot geoms, the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from anima.humanoid import HumanoidConfig, build_spec, load_preset
+from anima.synthesize import endless
+from anima.synthesize.checkpoints import Predictor, shipped_path
+from anima.synthesize.data import FUTURE, PAST
+from anima.synthesize.endless import Synthesis, foot_geoms, foot_tracks, start_frames, synthesize
+from anima.synthesize.physics import qpos_motion
+from anima.track.follow import follow_motion
+from tests.synthesize.test_features import _clip
+
+SEGMENTS = 3
+
+
+@pytest.fixture(scope="module")
+def models():
+    from anima.track.runs import load_tracker
+
+    if not shipped_path("mix", "kappa").is_file():
+        pytest.skip("no shipped kappa")
+    cfg, policy, _ = load_tracker("tracker")
+    return Predictor.load(shipped_path("mix", "kappa")), policy, cfg.env_config()
+
+
+@pytest.fixture(scope="module")
+def start() -> np.ndarray:
+    clip = _clip(frames=PAST + 1, yaw0=0.0)
+    return np.concatenate([clip.root_pos, clip.root_quat, clip.angles], axis=1)
+
+
+@pytest.fixture(scope="module")
+def run(models, start):
+    """Seed 0, recording the past that kappa conditioned on for every segment."""
+    pasts = []
+    original = endless.next_segment
+
+    def recording(predictor, past_qpos, generator=None):
+        pasts.append(np.array(past_qpos))
+        return original(predictor, past_qpos, generator)
+
+    endless.next_segment = recording
+    try:
+        result = synthesize(*models, start, SEGMENTS, seed=0)
+    finally:
+        endless.next_segment = original
+    return result, pasts
+
+
+def test_the_same_seed_gives_the_same_motion_and_another_seed_another(models, start, run):
+    result, _ = run
+    assert result.sim_qpos.shape == (1 + SEGMENTS * FUTURE, 39) == result.ref_qpos.shape
+    np.testing.assert_array_equal(synthesize(*models, start, SEGMENTS, seed=0).sim_qpos, result.sim_qpos)
+    other = synthesize(*models, start, SEGMENTS, seed=1)
+    assert np.abs(other.sim_qpos[FUTURE:, 7:] - result.sim_qpos[FUTURE:, 7:]).mean() > 0.02
+
+
+def test_kappa_conditions_on_the_simulated_motion_and_segments_go_on_from_the_simulated_state(models, run):
+    result, pasts = run
+    np.testing.assert_array_equal(pasts[0][-1], result.sim_qpos[0])
+    for k in range(1, SEGMENTS):
+        end = k * FUTURE
+        np.testing.assert_array_equal(pasts[k], result.sim_qpos[end - PAST : end + 1])  # simulated, not generated
+        assert np.abs(pasts[k] - result.ref_qpos[end - PAST : end + 1]).max() > 1e-3
+    continued = [k for k in range(1, SEGMENTS) if FUTURE not in result.segments[k - 1].resets]
+    assert continued, "every segment ended in a fall: no seam to check"
+    _, policy, env_cfg = models
+    for k in continued:
+        before, segment = result.segments[k - 1], result.segments[k]
+        np.testing.assert_array_equal(segment.sim_qpos[0], before.sim_qpos[-1])
+        reference = qpos_motion(segment.ref_qpos)
+        # the velocity is carried over too: the same reference from a reset onto it moves differently
+        carried = follow_motion(policy, env_cfg, reference, initial_state=(before.sim_qpos[-1], before.final_qvel))
+        reset = follow_motion(policy, env_cfg, reference)
+        np.testing.assert_allclose(carried.sim_qpos[:5], segment.sim_qpos[:5], atol=1e-9)
+        assert np.abs(reset.sim_qpos[1] - segment.sim_qpos[1]).max() > 1e-4
+
+
+def test_falls_are_counted_at_their_frames_and_reset_onto_the_reference(run):
+    result, _ = run
+    assert result.falls == sum(len(s.resets) for s in result.segments)
+    for frame in result.fall_frames:
+        np.testing.assert_allclose(result.sim_qpos[frame], result.ref_qpos[frame], atol=1e-9)
+    fake = Synthesis(np.zeros((7, 39)), np.zeros((7, 39)), fall_frames=[2, 5])
+    assert fake.continuous().tolist() == [True, False, True, True, False, True]
+    assert fake.sim_minutes == pytest.approx(6 / 30 / 60)
+
+
+def test_start_frames_are_seeded_windows_of_the_clip():
+    qpos = np.arange(50.0)[:, None] * np.ones((1, 39))
+    a, b = start_frames(qpos, 4), start_frames(qpos, 4)
+    np.testing.assert_array_equal(a, b)
+    assert len(a) == PAST + 1 and np.all(np.diff(a[:, 0]) == 1)
+    assert {start_frames(qpos, s)[0, 0] for s in range(20)} != {a[0, 0]}
+    with pytest.raises(ValueError, match="31 frames"):
+        start_frames(qpos[:30], 0)
+
+
+def test_foot_tracks_give_the_capsules_lowest_points_as_mujoco_measures_them(start):
+    model = build_spec(load_preset("cmu08"), HumanoidConfig(actuators=False)).compile()
+    data = mujoco.MjData(model)
+    feet = foot_geoms(model)
+    assert [model.geom(g).name for g in feet] == ["lfoot_geom", "rfoot_geom"]
+    centers, lowest = foot_tracks(start[:3])
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    for t in range(3):
+        data.qpos[:] = start[t]
+        mujoco.mj_kinematics(model, data)
+        for i, g in enumerate(feet):
+            distance = mujoco.mj_geomDistance(model, data, int(g), floor, 10.0, None)
+            assert lowest[t, i] == pytest.approx(distance, abs=1e-6)
+            np.testing.assert_allclose(centers[t, i], data.geom_xpos[g])
+
+
+def test_the_cli_prints_the_summary_and_writes_the_video(tmp_path, capsys):
+    from anima.synthesize.commands import main
+
+    if not shipped_path("mix", "kappa").is_file():
+        pytest.skip("no shipped kappa")
+    out = tmp_path / "walk_on.mp4"
+    assert main(["--minutes", "0.03", "--seed", "2", "-o", str(out), "--json", "--width", "64", "--height", "48"]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert set(stats) == {"sim_minutes", "segments", "falls", "foot_sliding_mm", "residual_force_n"}
+    assert stats["segments"] == 1 and stats["sim_minutes"] == pytest.approx(2 / 60)
+    assert out.stat().st_size > 1000
+    assert main([str(shipped_path("cross", "kappa")), "--minutes", "0.03", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["segments"] == 1
+    assert main([str(shipped_path("cross", "erd")), "--minutes", "0.03"]) == 1
+    assert "kappa" in capsys.readouterr().err
