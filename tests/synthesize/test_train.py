@@ -89,8 +89,10 @@ def test_eval_cli_prints_one_object_keyed_by_method(data_dir, capsys):
 
     if not all(shipped_path("cross", m).is_file() for m in ("kappa", "erd", "aclstm")):
         pytest.skip("no shipped synthesis weights")
-    assert main(["eval", "--protocol", "cross", "--json"]) == 0
+    assert main(["eval", "--protocol", "cross", "--json", "--windows", "1"]) == 0  # tracked rows: 3 x 10 x 90 steps
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"kappa", "erd", "aclstm"}
+    assert set(out) == {"kappa", "erd", "aclstm", "anima", "no_resforce", "no_addact"}
     assert all(set(v) >= {"mae", "fae"} for v in out.values())
-    assert out["kappa"]["apd"] > 0 and out["erd"]["apd"] == 0
+    assert out["kappa"]["apd"] > 0 and out["erd"]["apd"] == 0 and out["anima"]["tracked"] == 10
+    assert main(["eval", "--protocol", "cross", "--json", "--windows", "1", "--no-physics"]) == 0
+    assert set(json.loads(capsys.readouterr().out)) == {"kappa", "erd", "aclstm"}
