@@ -14,7 +14,7 @@ from anima.synthesize.checkpoints import Predictor, shipped_path
 from anima.synthesize.data import FUTURE, PAST
 from anima.synthesize.endless import Synthesis, foot_geoms, foot_tracks, start_frames, synthesize
 from anima.synthesize.physics import qpos_motion
-from anima.track.follow import follow_motion
+from anima.track.follow import FollowedMotion, follow_motion
 from tests.synthesize.test_features import _clip
 
 SEGMENTS = 3
@@ -127,10 +127,32 @@ def test_the_cli_prints_the_summary_and_writes_the_video(tmp_path, capsys):
     out = tmp_path / "walk_on.mp4"
     assert main(["--minutes", "0.03", "--seed", "2", "-o", str(out), "--json", "--width", "64", "--height", "48"]) == 0
     stats = json.loads(capsys.readouterr().out)
-    assert set(stats) == {"sim_minutes", "segments", "falls", "foot_sliding_mm", "residual_force_n"}
+    assert set(stats) == {"sim_minutes", "segments", "falls", "foot_sliding_mm", "residual_force_n", "rejected"}
     assert stats["segments"] == 1 and stats["sim_minutes"] == pytest.approx(2 / 60)
     assert out.stat().st_size > 1000
     assert main([str(shipped_path("cross", "kappa")), "--minutes", "0.03", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["segments"] == 1
     assert main([str(shipped_path("cross", "erd")), "--minutes", "0.03"]) == 1
     assert "kappa" in capsys.readouterr().err
+
+
+def test_lookahead_throws_away_proposals_the_tracker_falls_on(models, start, monkeypatch):
+    """A fake tracker that follows perfectly but 'falls' on its first two tries: the third proposal is kept."""
+    predictor, policy, env_cfg = models
+    tries = []
+
+    def fake_follow(policy, env_cfg, motion, initial_state=None):
+        q = np.concatenate([motion.root_pos, motion.root_quat, motion.angles], axis=1)
+        tries.append(q)
+        resets = [10] if len(tries) <= 2 else []
+        return FollowedMotion(q, np.zeros((len(q), 1, 3)), np.zeros((len(q), 1, 3)), q, resets, 0.0,
+                              np.zeros(q.shape[1] - 1))
+
+    monkeypatch.setattr(endless, "follow_motion", fake_follow)
+    result = synthesize(predictor, policy, env_cfg, start, segments=1, seed=0, retries=3)
+    assert len(tries) == 3 and result.rejected == 2 and result.falls == 0
+    assert np.abs(tries[0][1:, 7:] - tries[1][1:, 7:]).max() > 1e-3  # a fresh latent for every try
+    np.testing.assert_allclose(result.sim_qpos, tries[2])
+    tries.clear()
+    result = synthesize(predictor, policy, env_cfg, start, segments=1, seed=0, retries=1)
+    assert len(tries) == 2 and result.rejected == 1 and result.fall_frames == [10]  # the last try is kept

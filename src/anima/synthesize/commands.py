@@ -92,17 +92,14 @@ def _tracked_rows(kappa: Path, tracker: str, windows, seed: int) -> dict[str, di
 
 
 def _synthesize(args: argparse.Namespace) -> int:
-    import numpy as np
     import torch
 
     from anima.config import config_from_args
     from anima.errors import ConfigError
-    from anima.paths import MOCAP_ASSETS
     from anima.synthesize.checkpoints import Predictor, shipped_path
     from anima.synthesize.config import SynthesisConfig
     from anima.synthesize.data import FPS, FUTURE, HUMANOID
-    from anima.synthesize.endless import render_synthesis, start_frames, summary, synthesize
-    from anima.track.library import load_library
+    from anima.synthesize.endless import clip_qpos, render_synthesis, start_frames, summary, synthesize
     from anima.track.runs import load_tracker
 
     cfg = config_from_args(SynthesisConfig, args)
@@ -114,11 +111,9 @@ def _synthesize(args: argparse.Namespace) -> int:
     env_cfg = track_cfg.env_config()
     if env_cfg.humanoid != HUMANOID:
         raise ConfigError(f"{cfg.tracker}: the tracker drives {env_cfg.humanoid}, kappa's segments are {HUMANOID}")
-    clip = load_library([cfg.start or str(MOCAP_ASSETS / "02_01.amc")], humanoid=HUMANOID, fps=FPS,
-                        strict=True).motions[0]
-    start = start_frames(np.concatenate([clip.root_pos, clip.root_quat, clip.angles], axis=1), cfg.seed)
+    start = start_frames(clip_qpos(cfg.start), cfg.seed)
     segments = math.ceil(cfg.minutes * 60.0 * FPS / FUTURE)
-    result = synthesize(predictor, policy, env_cfg, start, segments, cfg.seed)
+    result = synthesize(predictor, policy, env_cfg, start, segments, cfg.seed, cfg.retries)
     stats = summary(result)
     if args.out:
         render_synthesis(result, args.out, f"seed {cfg.seed}", args.camera, cfg.width, cfg.height, args.shadows)
@@ -127,7 +122,8 @@ def _synthesize(args: argparse.Namespace) -> int:
     else:
         print(f"{stats['sim_minutes']:.2f} simulated minutes, {stats['segments']} segments, {stats['falls']} falls, "
               f"foot sliding {stats['foot_sliding_mm']:.1f} mm/frame, residual force "
-              f"{stats['residual_force_n']:.1f} N" + (f" -> {args.out}" if args.out else ""))
+              f"{stats['residual_force_n']:.1f} N, {stats['rejected']} proposals rejected"
+              + (f" -> {args.out}" if args.out else ""))
     return 0
 
 
@@ -182,7 +178,7 @@ def _add_synthesis_flags(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(camera="track", func=_synthesize, run=None)
     parser.add_argument("-o", "--out", default=None, help="MP4 of the humanoid and its generated reference")
     parser.add_argument("--json", action="store_true",
-                        help="print sim_minutes, segments, falls, foot_sliding_mm, residual_force_n")
+                        help="print sim_minutes, segments, falls, foot_sliding_mm, residual_force_n, rejected")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -61,6 +61,8 @@ class SynthesisConfig:
     protocol: str = option("mix", "whose shipped kappa (mix | cross) proposes the motion when no RUN is given")
     start: str = option("", "clip whose frames start it, at a seeded random frame ('': the shipped walk 02_01)")
     tracker: str = option("tracker", "tracker run folder, checkpoint or shipped name")
+    retries: int = option(0, "look ahead: re-propose a segment the tracker falls on up to this many times "
+                             "(0: the plain dual loop)")
     width: int = option(480, "video width (px)")
     height: int = option(360, "video height (px)")
 
@@ -69,5 +71,7 @@ class SynthesisConfig:
             raise ConfigError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
         if self.minutes <= 0:
             raise ConfigError("minutes must be positive")
+        if self.retries < 0:
+            raise ConfigError("retries must be >= 0")
         if self.width < 16 or self.height < 16:
             raise ConfigError("width and height must be >= 16 px")

@@ -7,6 +7,11 @@ velocity (``initial_state``), so the motion is physically continuous across segm
 segment starts on the start clip's frame (its reference velocity). A fall (or a blown-up simulation) resets
 the humanoid onto the reference at that frame (:func:`anima.track.follow.follow_motion`) and counts in
 ``falls``; the loop goes on from there.
+
+With ``retries > 0`` the loop looks ahead: a proposal the tracker falls on is simulated and thrown away,
+and kappa proposes again from the same state, up to ``retries`` times (the last try is kept whatever
+happens). The thrown-away tries are counted in ``rejected``; they are not part of the motion. This is a
+test-time stand-in for the thesis's tracker fine-tuned on generated segments, not part of its loop.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ class Synthesis:
     ref_qpos: np.ndarray  # [T, nq] the generated reference
     segments: list[FollowedMotion] = field(default_factory=list)  # segment k covers frames 60k .. 60(k+1)
     fall_frames: list[int] = field(default_factory=list)  # frames at which a fall reset the humanoid
+    rejected: int = 0  # proposals simulated and thrown away because the tracker fell on them (retries)
 
     @property
     def falls(self) -> int:
@@ -58,8 +64,9 @@ class Synthesis:
 
 
 def synthesize(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: ImitationConfig, start_qpos: np.ndarray,
-               segments: int, seed: int = 0) -> Synthesis:
-    """``segments`` chained 2 s segments after ``start_qpos [PAST + 1, 7 + D]`` (a clip's first frames).
+               segments: int, seed: int = 0, retries: int = 0) -> Synthesis:
+    """``segments`` chained 2 s segments after ``start_qpos [PAST + 1, 7 + D]`` (a clip's first frames),
+    each re-proposed up to ``retries`` times while the tracker falls on it (module docstring).
 
     kappa's latents come from a generator seeded with ``seed``; the tracker acts with its mean action, so a
     seed fixes the whole run.
@@ -75,9 +82,13 @@ def synthesize(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: Imitati
     out = Synthesis(np.zeros(0), np.zeros(0))
     state = None  # (qpos, qvel) to go on from; None: the first segment starts on its reference
     for k in range(segments):
-        _, generated = next_segment(predictor, history[-(PAST + 1) :], generator)
-        reference = np.concatenate([history[-1:], generated])
-        followed = follow_motion(policy, env_cfg, qpos_motion(reference, f"segment {k}"), initial_state=state)
+        for attempt in range(retries + 1):
+            _, generated = next_segment(predictor, history[-(PAST + 1) :], generator)
+            reference = np.concatenate([history[-1:], generated])
+            followed = follow_motion(policy, env_cfg, qpos_motion(reference, f"segment {k}"), initial_state=state)
+            if not followed.resets or attempt == retries:
+                break
+            out.rejected += 1
         out.segments.append(followed)
         out.fall_frames += [k * FUTURE + r for r in followed.resets]
         sim.append(followed.sim_qpos[1:])
@@ -116,7 +127,8 @@ def foot_tracks(qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def summary(result: Synthesis) -> dict[str, float]:
-    """What ``anima synthesize --json`` prints: sim_minutes, segments, falls, foot_sliding_mm, residual_force_n."""
+    """What ``anima synthesize --json`` prints: sim_minutes, segments, falls, foot_sliding_mm, residual_force_n,
+    and rejected (proposals thrown away by the lookahead; 0 without ``retries``)."""
     centers, lowest = foot_tracks(result.sim_qpos)
     return {
         "sim_minutes": result.sim_minutes,
@@ -124,7 +136,18 @@ def summary(result: Synthesis) -> dict[str, float]:
         "falls": result.falls,
         "foot_sliding_mm": foot_sliding_mm(centers[..., :2], lowest, result.continuous()),
         "residual_force_n": result.residual_force_n,
+        "rejected": result.rejected,
     }
+
+
+def clip_qpos(path: str = "") -> np.ndarray:
+    """The cmu08 qpos ``[T, 7 + D]`` at 30 Hz of a start clip (any format ``anima`` reads, retargeted and
+    cached by :func:`anima.track.library.load_library`); ``""`` is the shipped walk 02_01."""
+    from anima.paths import MOCAP_ASSETS
+    from anima.track.library import load_library
+
+    clip = load_library([path or str(MOCAP_ASSETS / "02_01.amc")], humanoid=HUMANOID, fps=FPS, strict=True).motions[0]
+    return np.concatenate([clip.root_pos, clip.root_quat, clip.angles], axis=1)
 
 
 def start_frames(qpos: np.ndarray, seed: int) -> np.ndarray:

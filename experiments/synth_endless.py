@@ -1,0 +1,95 @@
+"""Endless synthesis over several seeds: falls, foot sliding, residual force, and APD of 2 s segments across seeds.
+
+    nice -n 19 python3 experiments/synth_endless.py --seed 0 --minutes 2 [--retries R] [--out OUT]  # per seed
+    nice -n 19 python3 experiments/synth_endless.py --report --seeds 0 1 2 3 4 [--out OUT]
+
+Each seed runs exactly what ``anima synthesize --seed S --minutes M --json`` runs (shipped mix kappa, shipped
+tracker, the shipped walk 02_01 from a seeded frame) and saves ``OUT/seed{S}.npz`` atomically
+(a finished seed is skipped when run again). ``--report`` prints every seed's summary, the totals and, per
+segment index k, the APD across seeds of the k-th simulated 2 s segment's joint angles (feature space,
+radians; the same ``segment_apd`` as the forecast tables), next to that of the generated references.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from anima.atomic import atomic_path
+from anima.metrics.synthesis import segment_apd
+from anima.synthesize.checkpoints import Predictor, joint_angles, shipped_path
+from anima.synthesize.data import FPS, FUTURE
+from anima.synthesize.endless import clip_qpos, start_frames, summary, synthesize
+from anima.synthesize.features import qpos_features
+from anima.track.runs import load_tracker
+
+
+def run_seed(out: Path, seed: int, minutes: float, tracker: str, retries: int) -> None:
+    path = out / f"seed{seed}.npz"
+    if path.is_file():
+        print(f"seed {seed}: done already ({path})")
+        return
+    torch.set_num_threads(1)
+    cfg, policy, _ = load_tracker(tracker)
+    predictor = Predictor.load(shipped_path("mix", "kappa"))
+    segments = math.ceil(minutes * 60.0 * FPS / FUTURE)
+    cpu = time.process_time()
+    result = synthesize(predictor, policy, cfg.env_config(), start_frames(clip_qpos(), seed), segments, seed, retries)
+    stats = {**summary(result), "cpu_seconds": time.process_time() - cpu}
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, sim_qpos=result.sim_qpos, ref_qpos=result.ref_qpos, fall_frames=np.asarray(result.fall_frames),
+                 summary=json.dumps(stats))
+    print(f"seed {seed}: {json.dumps(stats)}")
+
+
+def segment_angles(qpos: np.ndarray) -> np.ndarray:
+    """``[K, 60, D]``: the joint angles of each 2 s segment (feature space, continuous within a segment)."""
+    count = (len(qpos) - 1) // FUTURE
+    return np.stack([joint_angles(qpos_features(qpos[k * FUTURE : (k + 1) * FUTURE + 1], FPS)) for k in range(count)])
+
+
+def report(out: Path, seeds: list[int]) -> None:
+    runs = {s: np.load(out / f"seed{s}.npz") for s in seeds}
+    stats = {s: json.loads(str(r["summary"])) for s, r in runs.items()}
+    for s in seeds:
+        print(f"seed {s}: {json.dumps(stats[s])}")
+    minutes = sum(v["sim_minutes"] for v in stats.values())
+    falls = sum(v["falls"] for v in stats.values())
+    print(f"total: {minutes:.2f} simulated minutes over {len(seeds)} seeds, {falls} falls "
+          f"({falls / minutes:.1f} per minute), {sum(v['cpu_seconds'] for v in stats.values()):.0f} CPU s")
+    print(f"foot sliding {np.mean([v['foot_sliding_mm'] for v in stats.values()]):.2f} mm/frame, residual force "
+          f"{np.mean([v['residual_force_n'] for v in stats.values()]):.1f} N (means over seeds)")
+    for key in ("sim_qpos", "ref_qpos"):
+        angles = np.stack([segment_angles(r[key]) for r in runs.values()], axis=1)  # [K, seeds, 60, D]
+        apd = [segment_apd(a) for a in angles]
+        print(f"APD across seeds of 2 s segments ({key[:3]}): mean {np.mean(apd):.3f} over {len(apd)} segments, "
+              f"first five {' '.join(f'{a:.2f}' for a in apd[:5])}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seed", type=int, help="run this seed")
+    parser.add_argument("--minutes", type=float, default=2.0, help="simulated minutes per seed")
+    parser.add_argument("--tracker", default="tracker")
+    parser.add_argument("--retries", type=int, default=0, help="lookahead re-proposals per segment (0: plain loop)")
+    parser.add_argument("--out", type=Path, default=Path("runs/synth/endless"), help="folder of the seeds' results")
+    parser.add_argument("--report", action="store_true", help="summarize the saved seeds")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    args = parser.parse_args()
+    if args.report:
+        report(args.out, args.seeds)
+    elif args.seed is not None:
+        run_seed(args.out, args.seed, args.minutes, args.tracker, args.retries)
+    else:
+        parser.error("give --seed S or --report")
+
+
+if __name__ == "__main__":
+    main()
