@@ -1,5 +1,6 @@
 """The humanoid in the loop: PoseReg's states -> a cmu08 reference -> the shipped tracker, value fail-safe."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -7,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
+from anima.ego.config import TrackedConfig
 from anima.ego.dataset import EgoSequence
-from anima.ego.state import state_from_qpos
+from anima.ego.state import ANGLES, TILT, smooth_states, state_from_qpos
 from anima.ego.tracked import (
     Tracker,
     ValueWatch,
@@ -63,6 +65,18 @@ def test_the_estimate_keeps_angles_and_height_and_integrates_the_path_from_the_o
     assert gt_walked > 0.5 and abs(walked - gt_walked) < 0.01 * gt_walked  # same distance, another start
 
 
+def test_smoothing_keeps_a_constant_damps_jitter_and_keeps_the_tilt_a_unit_quaternion(walk_states):
+    assert smooth_states(walk_states, 0.0) is walk_states
+    rng = np.random.default_rng(0)
+    noisy = walk_states + 0.05 * rng.standard_normal(walk_states.shape).astype(np.float32)
+    smoothed = smooth_states(noisy, 2.0)
+    np.testing.assert_allclose(np.linalg.norm(smoothed[:, TILT], axis=1), 1.0, atol=1e-5)
+    jitter = [np.abs(np.diff(x[:, ANGLES], 2, axis=0)).mean() for x in (noisy, smoothed)]
+    assert jitter[1] < 0.2 * jitter[0]
+    constant = np.tile(walk_states[:1], (20, 1))
+    np.testing.assert_allclose(smooth_states(constant, 3.0), constant, atol=1e-5)
+
+
 def test_value_watch_records_every_value_and_fires_below_the_threshold():
     class Critic:
         def get_value(self, obs):
@@ -101,6 +115,9 @@ def test_calibration_is_the_median_value_and_is_refused_for_another_tracker(trac
     other = _OracleEstimator(walk_states)  # another PoseReg (fresh random weights)
     with pytest.raises(CheckpointError, match="recalibrate"):
         load_threshold(path, other, tracker)
+    smoothed = dataclasses.replace(tracker, cfg=TrackedConfig(smooth=2.0))  # another reference, other values
+    with pytest.raises(CheckpointError, match="smooth"):
+        load_threshold(path, est, smoothed)
     path.write_text(json.dumps({**record, "format": "something/1"}))
     with pytest.raises(MalformedFileError, match=r"failsafe\.json"):
         load_threshold(path, est, tracker)

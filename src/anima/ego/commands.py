@@ -51,7 +51,8 @@ def _eval(args: argparse.Namespace) -> int:
     if args.method == "tracked":
         res, extra = _eval_tracked(args, est, seqs)
     else:
-        res, extra = evaluate(est, seqs, method=args.method), {}
+        smooth = float(args.smooth or 0.0)  # the kinematic estimate filtered as --method tracked filters it
+        res, extra = evaluate(est, seqs, method=args.method, smooth=smooth), {"smooth": smooth}
     out = {**res["metrics"], "sequences": res["sequences"], "frames": res["frames"], "method": args.method,
            "task": args.task, "run": str(args.run or "shipped"), **extra}
     if args.per_sequence:
@@ -64,27 +65,39 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval_tracked(args: argparse.Namespace, est, seqs) -> tuple[dict, dict]:
-    from anima.ego.tracked import Tracker, evaluate_tracked, load_threshold
+def _tracker_and_threshold(args: argparse.Namespace, est):
+    from anima.config import config_from_args
+    from anima.ego.config import TrackedConfig
+    from anima.ego.tracked import Tracker, load_threshold
 
-    tracker = Tracker.load(args.tracker)
-    threshold = None if args.failsafe == "none" else load_threshold(args.failsafe, est, tracker)
+    tracker = Tracker.load(config_from_args(TrackedConfig, args))
+    return tracker, None if args.failsafe == "none" else load_threshold(args.failsafe, est, tracker)
+
+
+def _eval_tracked(args: argparse.Namespace, est, seqs) -> tuple[dict, dict]:
+    from anima.config import config_to_dict
+    from anima.ego.tracked import evaluate_tracked
+
+    tracker, threshold = _tracker_and_threshold(args, est)
     res = evaluate_tracked(est, tracker, seqs, threshold)
-    return res, {"tracker": args.tracker, "tracker_fingerprint": tracker.fingerprint, "failsafe_threshold": threshold,
-                 "tracking_ms_per_frame": res["tracking_ms_per_frame"]}
+    return res, {**config_to_dict(tracker.cfg), "tracker_fingerprint": tracker.fingerprint,
+                 "failsafe_threshold": threshold, "tracking_ms_per_frame": res["tracking_ms_per_frame"]}
 
 
 def _failsafe(args: argparse.Namespace) -> int:
     import torch
 
+    from anima.config import config_from_args
+    from anima.ego.config import TrackedConfig
     from anima.ego.dataset import load_folder
     from anima.ego.posereg import load_model
     from anima.ego.tracked import Tracker, calibrate, save_calibration
 
     torch.set_num_threads(args.threads)
     seqs = load_folder(args.data)
-    record = calibrate(load_model(args.run), Tracker.load(args.tracker), seqs, kappa=args.kappa)
-    record.update(data=str(args.data), run=str(args.run or "shipped"), tracker_name=args.tracker)
+    cfg = config_from_args(TrackedConfig, args)
+    record = calibrate(load_model(args.run), Tracker.load(cfg), seqs)
+    record.update(data=str(args.data), run=str(args.run or "shipped"), tracker_name=cfg.tracker)
     save_calibration(args.out, record)
     print(f"wrote {args.out}: typical value (median over {record['steps']} steps of {record['takes']} takes) "
           f"{record['typical_value']:.4f}, threshold {record['threshold']:.4f} (kappa {record['kappa']}), "
@@ -100,12 +113,7 @@ def _run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     est = load_model(args.run)
-    tracker = threshold = None
-    if args.method == "tracked":
-        from anima.ego.tracked import Tracker, load_threshold
-
-        tracker = Tracker.load(args.tracker)
-        threshold = None if args.failsafe == "none" else load_threshold(args.failsafe, est, tracker)
+    tracker, threshold = _tracker_and_threshold(args, est) if args.method == "tracked" else (None, None)
     info = run_video(est, args.video, args.output, tracker=tracker, threshold=threshold)
     print(f"wrote {args.output}: {info['frames']} frames; estimation loop (flow + encoder) "
           f"{info['loop_fps']:.0f} frames per CPU second on {args.threads} thread(s): flow {info['flow_ms']:.2f} ms, "
@@ -119,7 +127,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.ego.config import EVAL_BASELINES, KAPPA, METHODS, TASKS, RenderConfig, TrainConfig
+    from anima.ego.config import EVAL_BASELINES, METHODS, TASKS, RenderConfig, TrackedConfig, TrainConfig
     from anima.ego.dataset import __doc__ as schema
 
     top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
@@ -157,7 +165,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "tracked: PoseReg's estimate followed in physics by the universal tracker, value-based "
                         "fail-safe (adds n_reset, n_failsafe, n_fall)")
     p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
-    _tracker_flags(p)
+    add_config_flags(p, TrackedConfig, skip=("kappa",))
     _failsafe_flag(p)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -172,8 +180,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, help="folder of training sequences (never the test folder)")
     p.add_argument("-o", "--out", required=True, help="calibration .json")
     p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
-    _tracker_flags(p)
-    p.add_argument("--kappa", type=float, default=KAPPA, help="reset when V(s) < kappa x the typical value")
+    add_config_flags(p, TrackedConfig)
     p.add_argument("--threads", type=int, default=1)
     p.set_defaults(func=_failsafe)
 
@@ -186,15 +193,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="tracked: the simulated humanoid following PoseReg's estimate (default); posereg: the "
                         "kinematic estimate")
     p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
-    _tracker_flags(p)
+    add_config_flags(p, TrackedConfig, skip=("kappa",))
     _failsafe_flag(p)
     p.add_argument("--threads", type=int, default=1)
     p.set_defaults(func=_run)
-
-
-def _tracker_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tracker", default="tracker",
-                   help="universal tracker: shipped name, run directory or checkpoint (method tracked)")
 
 
 def _failsafe_flag(p: argparse.ArgumentParser) -> None:

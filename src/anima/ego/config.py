@@ -68,3 +68,19 @@ class TrainConfig:
             raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1 and val_every >= 2 are required")
         if self.window < 4 or self.pool < 1:
             raise ConfigError("window must be at least 4 frames and pool at least 1")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackedConfig:
+    """How ``--method tracked`` hands PoseReg's estimate to the universal tracker (:mod:`anima.ego.tracked`)."""
+
+    tracker: str = option("tracker", "universal tracker: shipped name, run directory or checkpoint")
+    smooth: float = option(0.0, "Gaussian filter (std, frames) over PoseReg's states before the tracker follows "
+                                "them (0: none)")
+    max_joint_error: float = option(0.5, "the tracker env ends an episode as a fall when the mean joint error to "
+                                         "the reference exceeds this (m; 0.5 in tracker training)")
+    kappa: float = option(KAPPA, "fail-safe: reset when V(s) < kappa x the typical value (set at calibration)")
+
+    def __post_init__(self) -> None:
+        if self.smooth < 0 or self.max_joint_error <= 0 or not 0 < self.kappa < 1:
+            raise ConfigError("smooth >= 0, max_joint_error > 0 and 0 < kappa < 1 are required")

@@ -41,7 +41,7 @@ from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_to_dict
 from anima.ego.config import TrainConfig
 from anima.ego.dataset import EgoSequence, load_folder
-from anima.ego.state import ANGLES, STATE_DIM, state_from_qpos
+from anima.ego.state import ANGLES, STATE_DIM, smooth_states, state_from_qpos
 from anima.errors import CheckpointError
 from anima.metrics.ego import a_accl, e_pose, e_vel, mean_over_sequences
 from anima.paths import PRETRAINED
@@ -287,15 +287,16 @@ def sequence_metrics(pred_angles: np.ndarray, gt_angles: np.ndarray, fps: float)
             "a_accl_gt": a_accl(gt, fps)}
 
 
-def evaluate(est: Estimator, seqs: list[EgoSequence], method: str = "posereg") -> dict[str, Any]:
-    """Per-sequence and mean metrics; ``method`` "posereg" or "mean-pose" (the training mean angles at
-    every frame: the score of a regressor that ignores the video)."""
+def evaluate(est: Estimator, seqs: list[EgoSequence], method: str = "posereg", smooth: float = 0.0) -> dict[str, Any]:
+    """Per-sequence and mean metrics; ``method`` "posereg" (its states filtered over time by a Gaussian of std
+    ``smooth`` frames, 0: raw) or "mean-pose" (the training mean angles at every frame: the score of a regressor
+    that ignores the video)."""
     per_sequence = {}
     for s in seqs:
         if method == "mean-pose":
             pred = np.broadcast_to(est.stats.state_mean[ANGLES], (s.num_frames, ANGLES.stop - ANGLES.start))
         else:
-            pred = est.states(s["flow"])[:, ANGLES]
+            pred = smooth_states(est.states(s["flow"]), smooth)[:, ANGLES]
         per_sequence[s.name] = sequence_metrics(pred, s["qpos"][:, 7:], s.fps)
     return {"metrics": mean_over_sequences(per_sequence.values()), "per_sequence": per_sequence,
             "sequences": len(seqs), "frames": int(sum(s.num_frames for s in seqs))}

@@ -84,3 +84,15 @@ def qpos_from_state(state: np.ndarray, fps: float, start_xy: np.ndarray | None =
     path = xy + np.concatenate([np.zeros((1, 2)), np.cumsum(step[:-1, :2], axis=0)])
     quat = quat_normalize(quat_mul(heading, quat_normalize(state[:, TILT])))
     return np.concatenate([path, state[:, HEIGHT], quat, state[:, ANGLES]], axis=1).reshape(t, 7 + NUM_HINGES)
+
+
+def smooth_states(states: np.ndarray, sigma: float) -> np.ndarray:
+    """States ``[T, 75]`` filtered over time by a Gaussian of std ``sigma`` frames (0: unchanged), the tilt
+    quaternion renormalized (it stays near upright, so filtering its components is close to averaging)."""
+    if sigma <= 0:
+        return states
+    from scipy.ndimage import gaussian_filter1d
+
+    out = gaussian_filter1d(np.asarray(states, dtype=np.float64), sigma, axis=0, mode="nearest")
+    out[:, TILT] = quat_normalize(out[:, TILT])
+    return out.astype(np.float32)

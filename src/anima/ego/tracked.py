@@ -20,8 +20,13 @@ termination: a body on the ground, a large joint error) reset as well; ``n_reset
 
 Calibration file (``anima ego failsafe``, JSON, written atomically): ``format`` "anima.ego.failsafe/1",
 ``typical_value`` (the median), ``kappa``, ``threshold`` (= kappa x median), value quantiles, ``steps``,
-``takes``, ``falls``, and the ``tracker`` and ``posereg`` fingerprints (sha256 of their weights): a calibration
-made for another tracker or PoseReg is refused, since the value scale is the critic's own.
+``takes``, ``falls``, the ``tracker`` and ``posereg`` fingerprints (sha256 of their weights) and the ``smooth``
+and ``max_joint_error`` settings: a calibration made for another tracker, PoseReg or hand-over is refused, since
+the value scale is the critic's own and depends on the reference it is given.
+
+Hand-over settings (:class:`anima.ego.config.TrackedConfig`, picked on the validation takes carved from the
+training split, ``experiments/ego_tracked_select.py``): ``smooth``, a Gaussian filter over PoseReg's states
+before tracking, and ``max_joint_error``, the tracker env's fall threshold on the mean joint error.
 """
 
 from __future__ import annotations
@@ -37,10 +42,10 @@ import numpy as np
 import torch
 
 from anima.atomic import atomic_write_text
-from anima.ego.config import KAPPA
+from anima.ego.config import TrackedConfig
 from anima.ego.dataset import EgoSequence
 from anima.ego.posereg import Estimator, sequence_metrics
-from anima.ego.state import qpos_from_state
+from anima.ego.state import qpos_from_state, smooth_states
 from anima.ego.world import HUMANOID
 from anima.errors import CheckpointError, MalformedFileError
 from anima.metrics.ego import mean_over_sequences
@@ -50,26 +55,32 @@ from anima.sim.imitation import ImitationConfig
 from anima.track.follow import FollowedMotion, follow_motion
 
 FORMAT = "anima.ego.failsafe/1"
-DEFAULT_TRACKER = "tracker"
+VALUE_SETTINGS = ("smooth", "max_joint_error")
+"""Settings that change the values the critic sees, so a calibration holds only for the ones it was made with."""
 
 
 @dataclasses.dataclass
 class Tracker:
-    """The universal tracker as the ego loop uses it: its env config and policy, and a weight fingerprint."""
+    """The universal tracker as the ego loop uses it: its env config (with ``cfg.max_joint_error``) and policy,
+    a weight fingerprint, and the settings of the hand-over (:class:`TrackedConfig`)."""
 
     env_cfg: ImitationConfig
     policy: GaussianMLPPolicy
     fingerprint: str
+    cfg: TrackedConfig
 
     @classmethod
-    def load(cls, run: str | Path = DEFAULT_TRACKER) -> Tracker:
+    def load(cls, cfg: TrackedConfig | None = None) -> Tracker:
         from anima.track.runs import load_tracker
 
-        cfg, policy, _ = load_tracker(run)
-        if cfg.humanoid != HUMANOID:
-            raise CheckpointError(f"{run}: a tracker of {cfg.humanoid!r}; the head-camera data is on {HUMANOID!r}")
+        cfg = cfg or TrackedConfig()
+        track_cfg, policy, _ = load_tracker(cfg.tracker)
+        if track_cfg.humanoid != HUMANOID:
+            raise CheckpointError(f"{cfg.tracker}: a tracker of {track_cfg.humanoid!r}; the head-camera data is on "
+                                  f"{HUMANOID!r}")
         policy.eval()
-        return cls(cfg.env_config(), policy, weights_fingerprint(policy))
+        env_cfg = dataclasses.replace(track_cfg.env_config(), max_joint_error=cfg.max_joint_error)
+        return cls(env_cfg, policy, weights_fingerprint(policy), cfg)
 
 
 def weights_fingerprint(module: torch.nn.Module) -> str:
@@ -122,14 +133,16 @@ def estimate_motion(states: np.ndarray, fps: float, name: str) -> Motion:
 
 def follow_estimate(tracker: Tracker, states: np.ndarray, fps: float, name: str,
                     threshold: float | None = None) -> tuple[FollowedMotion, ValueWatch]:
-    """The tracker following PoseReg's states of one take, with the fail-safe at ``threshold`` (None: off)."""
+    """The tracker following PoseReg's states of one take (smoothed by ``tracker.cfg.smooth``), with the fail-safe
+    at ``threshold`` (None: off)."""
     watch = ValueWatch(threshold)
-    followed = follow_motion(tracker.policy, tracker.env_cfg, estimate_motion(states, fps, name), stop_when=watch)
+    motion = estimate_motion(smooth_states(states, tracker.cfg.smooth), fps, name)
+    followed = follow_motion(tracker.policy, tracker.env_cfg, motion, stop_when=watch)
     return followed, watch
 
 
 # ------------------------------------------------------------------------------------------------ calibration
-def calibrate(est: Estimator, tracker: Tracker, seqs: list[EgoSequence], kappa: float = KAPPA) -> dict[str, Any]:
+def calibrate(est: Estimator, tracker: Tracker, seqs: list[EgoSequence]) -> dict[str, Any]:
     """``V_typical`` on training takes: the median value over every step of the tracker following PoseReg's
     estimates without a fail-safe (see the module docstring); the whole calibration record."""
     if not seqs:
@@ -142,9 +155,11 @@ def calibrate(est: Estimator, tracker: Tracker, seqs: list[EgoSequence], kappa: 
     values = np.asarray(values)
     typical = float(np.median(values))
     quantiles = {f"q{q:02d}": float(np.percentile(values, q)) for q in (5, 25, 75, 95)}
+    kappa = tracker.cfg.kappa
     return {"format": FORMAT, "typical_value": typical, "kappa": kappa, "threshold": kappa * typical,
             "mean_value": float(values.mean()), **quantiles, "steps": len(values), "takes": len(seqs),
-            "falls": falls, "tracker": tracker.fingerprint, "posereg": weights_fingerprint(est.net)}
+            "falls": falls, "tracker": tracker.fingerprint, "posereg": weights_fingerprint(est.net),
+            **{key: getattr(tracker.cfg, key) for key in VALUE_SETTINGS}}
 
 
 def save_calibration(path: str | Path, record: dict[str, Any]) -> None:
@@ -163,7 +178,9 @@ def load_threshold(path: str | Path, est: Estimator, tracker: Tracker) -> float:
         raise MalformedFileError(path, f"not a fail-safe calibration ({exc})") from exc
     if record.get("format") != FORMAT:
         raise MalformedFileError(path, f"format {record.get('format')!r}, expected {FORMAT!r}")
-    for key, current in (("tracker", tracker.fingerprint), ("posereg", weights_fingerprint(est.net))):
+    in_use = {"tracker": tracker.fingerprint, "posereg": weights_fingerprint(est.net),
+              **{key: getattr(tracker.cfg, key) for key in VALUE_SETTINGS}}
+    for key, current in in_use.items():
         if record.get(key) != current:
             raise CheckpointError(f"{path}: calibrated for {key} {record.get(key)}, but the {key} in use is "
                                   f"{current}; recalibrate with `anima ego failsafe`")
