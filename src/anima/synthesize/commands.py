@@ -193,7 +193,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog="examples: anima synthesize --minutes 1 -o walk_on.mp4; anima synthesize eval --protocol mix --json")
     _add_synthesis_flags(top)
     sub = top.add_subparsers(dest="synthesize_command", metavar="ACTION", action=_ActionOrRun)
-    p = sub.add_parser(SYNTHESIZE)  # no help: reached as ``anima synthesize RUN ...`` only, not listed
+    p = sub.add_parser(SYNTHESIZE, prog="anima synthesize RUN")  # no help: not listed, reached through RUN
     p.add_argument("run", help="kappa run folder or checkpoint")
     _add_synthesis_flags(p)
 
