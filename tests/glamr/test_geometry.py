@@ -79,3 +79,28 @@ def test_torch_ego_to_global_is_differentiable_and_matches_numpy():
     p[-1].sum().backward()
     assert torch.isfinite(ego.grad).all() and ego.grad[0].abs().sum() > 0  # the first step moves the last frame
     np.testing.assert_allclose(p.detach().numpy(), pos, atol=1e-9)
+
+
+def test_straight_walk_at_one_meter_per_second_stays_straight():
+    # 3 s facing +X at 1 m/s: every step is 1/30 m forward, no turn; EgoToGlobal gives the same straight line
+    t = 90
+    pos = np.stack([np.arange(t) / 30.0, np.zeros(t), np.full(t, 0.9)], axis=1)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (t, 1))
+    ego = global_to_ego(pos, quat)
+    np.testing.assert_allclose(ego[1:, :2], np.tile([1 / 30, 0.0], (t - 1, 1)), atol=1e-12)
+    back, _ = ego_to_global_np(ego)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(back[:, :2], axis=0), axis=1) * 30.0, 1.0, atol=1e-9)
+    np.testing.assert_allclose(back[:, 1], 0.0, atol=1e-9)
+
+
+def test_yaw_rotating_a_path_leaves_its_ego_steps_and_rotates_ego_to_global():
+    pos, quat = _path()
+    yaw = 1.1
+    turn = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw)
+    rz = quat_to_matrix(turn)
+    rot_pos, rot_quat = pos @ rz.T, quat_mul(np.broadcast_to(turn, quat.shape), quat)
+    ego, ego_rot = global_to_ego(pos, quat), global_to_ego(rot_pos, rot_quat)
+    np.testing.assert_allclose(ego_rot[1:], ego[1:], atol=1e-9)  # steps, height, tilt, turns: yaw-invariant
+    back, back_quat = ego_to_global_np(ego_rot)
+    np.testing.assert_allclose(back, rot_pos, atol=1e-9)
+    np.testing.assert_allclose(quat_to_matrix(back_quat), rz @ quat_to_matrix(quat), atol=1e-9)

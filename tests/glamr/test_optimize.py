@@ -87,3 +87,28 @@ def test_bad_method_name(sequence):
 
     with pytest.raises(ValueError, match="unknown method"):
         run_method(sequence, "nope", None)
+
+
+def test_second_difference_camera_prior_leaves_steady_motion_free(clean_sequence):
+    # cameras sliding at a constant 1.5 m/s: the first-difference prior (still cameras) charges every frame,
+    # the second-difference prior nothing but the one frame where a camera stops
+    s = clean_sequence
+    _, _, ego, local = _truth(s)
+    prob = _problem(s, local, ego)
+    t = s.num_frames
+    rot = np.repeat(s["cam_rot"][:1], t, 0)
+    centers = np.zeros((t, 3))
+    centers[:, 0] = 1.5 / 30.0 * np.arange(t)
+    stopping = centers.copy()
+    stopping[t // 2 :, 0] = stopping[t // 2, 0]
+    rot6 = torch.tensor(np.concatenate([rot[..., 0], rot[..., 1]], -1))[None]
+
+    def smooth(order: int, c: np.ndarray) -> float:
+        trans = torch.tensor(-np.einsum("tij,tj->ti", rot, c), dtype=torch.float32)[None]
+        return energy(OptimConfig(cam_smooth_order=order), prob, angle_form(ego), rot6, trans)[1]["smooth"]
+
+    assert smooth(1, centers) == pytest.approx((1.5 / 30.0 / 0.02) ** 2, rel=1e-3)
+    assert smooth(2, centers) < 1e-3
+    assert smooth(2, stopping) == pytest.approx((1.5 / 30.0 / 0.02) ** 2 / (t - 2), rel=1e-3)  # one kink
+    with pytest.raises(Exception, match="cam_smooth_order"):
+        OptimConfig(cam_smooth_order=3)

@@ -33,7 +33,8 @@ class TrainConfig:
     w_kl: float = option(1e-3, "KL weight of both CVAEs")
     w_dphi: float = option(0.1, "extra heading-change loss weight of the ego trajectory predictor")
     hidden_frames: tuple[int, ...] = option((10, 40), "infiller training: hidden span length range, frames")
-    traj_frames: int = option(60, "trajectory predictor training window, frames")
+    traj_frames: tuple[int, ...] = option((30, 90), "trajectory predictor training window length range, frames "
+                                          "(one length per batch; 30 keeps the short running clips)")
     pose_noise_deg: float = option(3.0, "trajectory predictor training: hinge-angle noise on its input, degrees")
     d_model: int = option(128, "infiller Transformer width")
     nz: int = option(32, "latent size of both CVAEs")
@@ -46,6 +47,8 @@ class TrainConfig:
         lo, hi = self.hidden_frames
         if not 1 <= lo <= hi <= 40:
             raise ConfigError("hidden_frames must be 1 <= lo <= hi <= 40 (the 30 infilled + 10 look-ahead frames)")
+        if len(self.traj_frames) != 2 or not 2 <= self.traj_frames[0] <= self.traj_frames[1]:
+            raise ConfigError("traj_frames must be a range (lo, hi) with 2 <= lo <= hi")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +64,8 @@ class OptimConfig:
     w_trans: float = option(0.1, "camera-frame root translation term weight (depth is ambiguous)")
     w_reg: float = option(1.0, "egocentric trajectory regularizer weight")
     w_smooth: float = option(1.0, "camera smoothness weight")
+    cam_smooth_order: int = option(1, "camera smoothness on first (1, thesis: still cameras) or second (2: steady "
+                                      "motion) differences of the camera rotation and centre")
     w_roll: float = option(1.0, "camera roll weight")
     s_px: float = option(10.0, "2D residual scale, px")
     s_rot: float = option(0.1, "rotation residual scale (Frobenius)")
@@ -69,8 +74,12 @@ class OptimConfig:
     s_z: float = option(0.05, "root height residual scale, m")
     s_tilt: float = option(0.1, "6D tilt residual scale")
     s_dphi: float = option(0.02, "per-frame heading change residual scale, rad")
-    s_cam: float = option(0.02, "per-frame camera change scale (m, Frobenius)")
+    s_cam: float = option(0.02, "camera change scale per frame^order (m, Frobenius)")
     s_roll: float = option(0.05, "camera roll scale")
+
+    def __post_init__(self) -> None:
+        if self.cam_smooth_order not in (1, 2):
+            raise ConfigError(f"cam_smooth_order must be 1 or 2, not {self.cam_smooth_order}")
 
 
 @dataclasses.dataclass(frozen=True)

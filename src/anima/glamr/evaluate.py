@@ -18,7 +18,7 @@ import numpy as np
 
 from anima.glamr.benchmark import Sequence
 from anima.glamr.config import OptimConfig
-from anima.glamr.pipeline import Models, run_methods
+from anima.glamr.pipeline import Models, Result, run_methods
 from anima.metrics.glamr import (
     accel_error_mm,
     best_of_samples_mm,
@@ -57,11 +57,15 @@ def window_metrics(seq: Sequence, joints: np.ndarray, quats: np.ndarray, start: 
 def evaluate(seqs: list[Sequence], method: str, models: Models | None, samples: int = 1, seed: int = 0,
              optim: OptimConfig | None = None, progress: bool = False) -> Evaluation:
     """Run ``method`` on every sequence and average the window metrics (module docstring)."""
-    rows: list[dict[str, float]] = []
-    per_seq = {}
     start_time = time.perf_counter()
     results = run_methods(seqs, method, models, samples=samples, seed=seed, optim=optim, progress=progress)
-    spent = time.perf_counter() - start_time
+    return score(seqs, results, time.perf_counter() - start_time)
+
+
+def score(seqs: list[Sequence], results: list[Result], seconds: float) -> Evaluation:
+    """The window metrics of world motion samples, one :class:`Result` per sequence (module docstring)."""
+    rows: list[dict[str, float]] = []
+    per_seq = {}
     for seq, res in zip(seqs, results, strict=True):
         joints = np.stack([seq.eval_joints(p, q, a) for p, q, a in zip(res.root_pos, res.root_quat, res.angles,
                                                                          strict=True)])
@@ -71,4 +75,4 @@ def evaluate(seqs: list[Sequence], method: str, models: Models | None, samples: 
         per_seq[seq.name] = {k: float(np.nanmean([r[k] for r in seq_rows])) for k in seq_rows[0]}
     metrics = {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]}
     frames = sum(s.num_frames for s in seqs)
-    return Evaluation(metrics, len(rows), frames, spent, per_seq)
+    return Evaluation(metrics, len(rows), frames, seconds, per_seq)

@@ -9,13 +9,15 @@ fixed. The energy (every residual divided by a scale of its expected size, so we
       + w_rot  mean_{visible t} ||R_c,t R_root,t - R~_t||_F^2 / s_rot^2                      (E_traj, rotation)
       + w_trans mean_{visible t} ||R_c,t tau_t + t_c,t - tau~_t||^2 / s_trans^2                (E_traj, translation)
       + w_reg  mean_{t >= 1} sum_k ((psi_tk - psi^_tk) / s_k)^2        (E_reg; the initial xy/heading are free)
-      + w_smooth mean_t (||R_c,t+1 - R_c,t||_F^2 + ||c_t+1 - c_t||^2) / s_cam^2                 (E_cam, smoothness)
+      + w_smooth mean_t (||D^k R_c,t||_F^2 + ||D^k c_t||^2) / s_cam^2                            (E_cam, smoothness)
       + w_roll mean_t (x-axis of camera t . world up)^2 / s_roll^2                             (E_cam, uprightness)
 
-E_cam's uprightness is written as a roll penalty (the camera's x axis horizontal) instead of the thesis's
-``<C^y, Y>``, which would also push the pitch to zero although filming cameras tilt (a [decide] of digest
-§6.7). Cameras start from ``C_t = T~_t T_t^-1`` (the estimate composed with the predicted world pose) on
-visible frames, interpolated across hidden ones. Two Adam stages as in the digest's [code] table: cameras
+``D^k`` is the k-th finite difference over frames, ``k = cfg.cam_smooth_order``: 1 as in the thesis (a camera
+that stands still is the most likely), 2 for cameras that move at a steady pace (their velocity is free, only
+changes of it cost). E_cam's uprightness is written as a roll penalty (the camera's x axis horizontal)
+instead of the thesis's ``<C^y, Y>``, which would also push the pitch to zero although filming cameras tilt (a
+[decide] of digest §6.7). Cameras start from ``C_t = T~_t T_t^-1`` (the estimate composed with the predicted
+world pose) on visible frames, interpolated across hidden ones. Two Adam stages as in the digest's [code] table: cameras
 only, then cameras and trajectories.
 """
 
@@ -105,6 +107,14 @@ def _masked_mean(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     return ((x * w).sum(dims) / w.sum(dims).clamp(min=1e-6)).sum()
 
 
+def _differences(x: torch.Tensor, valid: torch.Tensor, order: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Finite differences of ``order`` along the frames of ``x [B, T, ...]`` and the mask ``[B, T - order]`` of
+    those whose frames are all valid."""
+    for _ in range(order):
+        x, valid = x[:, 1:] - x[:, :-1], valid[:, 1:] * valid[:, :-1]
+    return x, valid
+
+
 def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_rot6: torch.Tensor,
            cam_trans: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
     """The energy of the module docstring for the current variables; returns (scalar, terms)."""
@@ -125,9 +135,9 @@ def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_r
     reg_w[:, 0] = 0.0  # the initial xy and heading are free
     e_reg = sum(_masked_mean(((traj[k] - ref[k]) / s).pow(2).sum(-1), reg_w) for k, s in scales.items())
     centers = -torch.einsum("btji,btj->bti", cam_rot, cam_trans)
-    pair = valid[:, 1:] * valid[:, :-1]
-    step = (cam_rot[:, 1:] - cam_rot[:, :-1]).pow(2).sum((-1, -2)) + (centers[:, 1:] - centers[:, :-1]).pow(2).sum(-1)
-    e_smooth = _masked_mean(step, pair) / cfg.s_cam**2
+    change, both = _differences(cam_rot, valid, cfg.cam_smooth_order)
+    change = change.pow(2).sum((-1, -2)) + _differences(centers, valid, cfg.cam_smooth_order)[0].pow(2).sum(-1)
+    e_smooth = _masked_mean(change, both) / cfg.s_cam**2
     e_roll = _masked_mean((cam_rot[..., 0, 2] / cfg.s_roll).pow(2), valid)
     terms = {"2d": e2d, "rot": e_rot, "trans": e_trans, "reg": e_reg, "smooth": e_smooth, "roll": e_roll}
     weights = {"2d": cfg.w_2d, "rot": cfg.w_rot, "trans": cfg.w_trans, "reg": cfg.w_reg, "smooth": cfg.w_smooth,

@@ -213,6 +213,13 @@ def run_methods(seqs: list[Sequence], method: str, models: Models | None, sample
     preds = [predict_trajectory(models, a, output, seed) for a in angles]
     if method != "glamr":
         return [_trajectory_result(p, output, a, {}) for p, a in zip(preds, angles, strict=True)]
+    return optimize_trajectories(seqs, angles, preds, optim or OptimConfig(), progress)
+
+
+def optimize_trajectories(seqs: list[Sequence], angles: list[np.ndarray], preds: list[torch.Tensor],
+                          optim: OptimConfig, progress: bool = False) -> list[Result]:
+    """Stage IV for every sequence in one padded batch: hinge angles ``[N, T, D]`` and predicted egocentric
+    trajectories ``[N, T, 11]`` per sequence; sample 0 is optimized, the others keep their trajectories."""
     problems, rots, transes = [], [], []
     for seq, a, pred in zip(seqs, angles, preds, strict=True):  # sample 0 only: see the module docstring
         problems.append(_problem(seq, root_frame_joints(seq, a[:1]), pred[:1]))
@@ -224,8 +231,8 @@ def run_methods(seqs: list[Sequence], method: str, models: Models | None, sample
     batch = stack_problems(problems)
     t_max = batch.valid.shape[1]
     pad = lambda x: np.concatenate([x, np.repeat(x[-1:], t_max - len(x), 0)])  # noqa: E731
-    ego, terms = optimize(optim or OptimConfig(), batch, np.stack([pad(r) for r in rots]),
-                          np.stack([pad(t) for t in transes]), progress)
+    ego, terms = optimize(optim, batch, np.stack([pad(r) for r in rots]), np.stack([pad(t) for t in transes]),
+                          progress)
     out = []
     for row, (seq, a, pred) in enumerate(zip(seqs, angles, preds, strict=True)):
         pred = pred.clone()

@@ -77,30 +77,35 @@ def split_train_val(seqs: list[Sequence], every: int) -> tuple[list[Sequence], l
 
 
 class WindowSampler:
-    """Random fixed-length windows of ground-truth clips (clips shorter than the window are not used)."""
+    """Random windows of ground-truth clips, ``length`` frames or, per draw, any length up to ``max_length``
+    (clips shorter than the window are not used)."""
 
-    def __init__(self, seqs: list[Sequence], length: int, stats: PoseStats):
+    def __init__(self, seqs: list[Sequence], length: int, stats: PoseStats, max_length: int | None = None):
         self.seqs = [s for s in seqs if s.num_frames >= length]
         if not self.seqs:
             raise ValueError(f"no training clip has {length} frames")
-        self.length = length
+        self.length, self.max_length = length, max_length or length
         self.angles = [stats.normalize(s["gt_angles"]) for s in self.seqs]
-        frames = np.array([s.num_frames - length + 1 for s in self.seqs], dtype=float)
-        self.weights = frames / frames.sum()
+        self.frames = np.array([s.num_frames for s in self.seqs])
 
-    def draw(self, rng: np.random.Generator, batch: int) -> list[tuple[int, int]]:
-        """``batch`` (sequence index, start frame) pairs, clips weighted by their number of windows."""
-        picks = rng.choice(len(self.seqs), size=batch, p=self.weights)
-        return [(int(i), int(rng.integers(0, self.seqs[i].num_frames - self.length + 1))) for i in picks]
+    def draw(self, rng: np.random.Generator, batch: int) -> list[tuple[int, int, int]]:
+        """``batch`` (sequence index, start frame, length) triples of one length drawn uniformly from
+        ``[length, max_length]``, clips weighted by their number of windows of that length."""
+        fixed = self.max_length == self.length  # no draw then: the random stream of fixed-length runs is kept
+        length = self.length if fixed else int(rng.integers(self.length, self.max_length + 1))
+        length = min(length, int(self.frames.max()))  # at most the longest clip
+        windows = np.maximum(self.frames - length + 1, 0).astype(float)
+        picks = rng.choice(len(self.seqs), size=batch, p=windows / windows.sum())
+        return [(int(i), int(rng.integers(0, self.frames[i] - length + 1)), length) for i in picks]
 
-    def poses(self, picks: list[tuple[int, int]]) -> torch.Tensor:
-        return torch.from_numpy(np.stack([self.angles[i][s : s + self.length] for i, s in picks]))
+    def poses(self, picks: list[tuple[int, int, int]]) -> torch.Tensor:
+        return torch.from_numpy(np.stack([self.angles[i][s : s + n] for i, s, n in picks]))
 
-    def paths(self, picks: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    def paths(self, picks: list[tuple[int, int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Root positions ``[B, L, 3]``, quaternions ``[B, L, 4]`` of each window in its first-frame heading frame."""
-        out = [to_heading_frame(self.seqs[i]["gt_root_pos"][s : s + self.length].astype(np.float64),
-                                self.seqs[i]["gt_root_quat"][s : s + self.length].astype(np.float64))
-               for i, s in picks]
+        out = [to_heading_frame(self.seqs[i]["gt_root_pos"][s : s + n].astype(np.float64),
+                                self.seqs[i]["gt_root_quat"][s : s + n].astype(np.float64))
+               for i, s, n in picks]
         return np.stack([p for p, _ in out]), np.stack([q for _, q in out])
 
 
@@ -165,7 +170,7 @@ class InfillTask(Task):
 
 
 class TrajTask(Task):
-    """A trajectory predictor (``output`` "ego" or "global") on windows of ``cfg.traj_frames`` frames."""
+    """A trajectory predictor (``output`` "ego" or "global") on windows of ``cfg.traj_frames`` (a range) frames."""
 
     def __init__(self, cfg: TrainConfig, sampler: WindowSampler, stats: PoseStats, output: str):
         self.cfg, self.sampler, self.output = cfg, sampler, output
@@ -209,7 +214,8 @@ def trajectory_targets(pos: np.ndarray, quat: np.ndarray, output: str) -> dict[s
 
 def build_tasks(cfg: TrainConfig, train: list[Sequence], stats: PoseStats) -> list[Task]:
     infill = WindowSampler(train, WindowSpec().length, stats)
-    traj = WindowSampler(train, cfg.traj_frames, stats)
+    lo, hi = cfg.traj_frames
+    traj = WindowSampler(train, lo, stats, max_length=hi)
     tasks = {"infiller": InfillTask(cfg, infill, stats, cvae=True), "convae": InfillTask(cfg, infill, stats, False),
              "traj_ego": TrajTask(cfg, traj, stats, "ego"), "traj_global": TrajTask(cfg, traj, stats, "global")}
     return [tasks[name] for name in MODEL_SHARES]

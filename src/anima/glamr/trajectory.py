@@ -29,6 +29,10 @@ from anima.glamr.geometry import EGO_DIM, ego_to_global, rot6d_to_matrix
 from anima.glamr.infill import gaussian_kl_between
 
 OUTPUTS = {"ego": EGO_DIM, "global": 9}
+IDENTITY_6D = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+STILL = {"ego": (0.0, 0.0, 0.0, *IDENTITY_6D, 1.0, 0.0), "global": (0.0, 0.0, 0.0, *IDENTITY_6D)}
+"""The output a zero network gives: no step, upright, no turn. Without it an untrained network's (cos, sin)
+heading change and 6D rotation are near zero, so ``atan2`` and Gram-Schmidt turn noise into random turns."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +61,7 @@ class TrajectoryCVAE(nn.Module):
         self.prior_net = nn.Sequential(mlp((2 * h, h), act=nn.ReLU), nn.Linear(h, 2 * nz))
         self.decoder = nn.LSTM(2 * h + nz, h, num_layers=2, batch_first=True)
         self.out = nn.Sequential(mlp((h, h), act=nn.ReLU), nn.Linear(h, out))
+        self.register_buffer("still", torch.tensor(STILL[arch.output]), persistent=False)
 
     def encode(self, poses: torch.Tensor) -> torch.Tensor:
         ctx, _ = self.context(self.pose_in(poses))
@@ -73,7 +78,7 @@ class TrajectoryCVAE(nn.Module):
 
     def decode(self, ctx: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         feat, _ = self.decoder(torch.cat([ctx, z[:, None].expand(-1, ctx.shape[1], -1)], dim=-1))
-        return self.out(feat)
+        return self.out(feat) + self.still
 
     def forward(self, poses: torch.Tensor, target: torch.Tensor):
         """(prediction through the posterior, posterior (mu, logvar), prior (mu, logvar))."""
