@@ -69,7 +69,7 @@ def ablation_table(main_val: list[dict], main_test: list[dict], ablations: list[
     """Main run vs each ablation at the ablations' iteration count (val and test, success and MPJPE)."""
     rows = []
     for spec in ablations:
-        name, _, run = spec.partition("=")
+        name, _, run = spec.rpartition("=")
         val, test = (json.loads((Path(run) / f"eval-{split}.json").read_text()) for split in ("val", "test"))
         rows.append((name, val, test))
     iterations = {val["iterations"] for _, val, _ in rows}
