@@ -9,7 +9,7 @@ import pytest
 from anima.humanoid import load_preset
 from anima.motion import Motion
 from anima.motion.rotations import quat_from_axis_angle, quat_mul, quat_to_matrix
-from anima.perceive.ik import HumanEvaIK, cmu08_targets, ground_motion, joints_to_motion
+from anima.perceive.ik import HumanEvaIK, ground_motion, joints_to_motion, set_bone_lengths
 from anima.perceive.virtual import CMU_JOINT_MAP
 
 POSE = {"ltibia_x": 0.9, "rtibia_x": 0.3, "lfemur_x": -0.6, "rfemur_x": 0.35, "lfemur_z": -0.15,
@@ -42,7 +42,7 @@ def hand_posed(skeleton, frames: int = 3):
 def test_ik_of_cmu08s_own_joints_recovers_the_pose(skeleton, ik):
     root_pos, root_rot, angles = hand_posed(skeleton)
     joints = ik.points_at(root_pos, root_rot, angles)
-    np.testing.assert_allclose(cmu08_targets(joints, ik.bone_lengths), joints, atol=1e-9)  # same proportions
+    np.testing.assert_allclose(set_bone_lengths(joints, ik.bone_lengths), joints, atol=1e-9)  # same proportions
     pos, rot, fitted = ik.solve(joints)
     assert np.abs(ik.points_at(pos, rot, fitted) - joints).max() < 2e-3  # m
     np.testing.assert_allclose(pos, root_pos, atol=5e-3)

@@ -57,19 +57,50 @@ def _eval(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(1)
     kinpose = models.kinpose(args.run)
-    res = evaluate(kinpose.model, load_humaneva().split(args.split), models.cameras(), args.input,
-                   kinpose.sole_offset_m)
+    takes = load_humaneva().split(args.split)
+    if args.model == "tracked":
+        return _eval_tracked(args, kinpose, takes)
+    res = evaluate(kinpose.model, takes, models.cameras(), args.input, kinpose.sole_offset_m)
     out = {"dataset": args.dataset, "model": args.model, "input": args.input, "split": args.split, **res}
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"KinPose on HumanEva-I {args.split} ({args.input} input): {res['sequences']} sequences, "
           f"{res['frames']} frames, {res['fps']:.0f} fps (one core, CPU time)")
-    print(f"  {'':14s}" + "".join(f"{m:>9s}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
-    rows = {"Walk+Jog+Box": res, **res["per_action"], "all actions": res["all_actions"]}
-    for name, row in rows.items():
-        print(f"  {name:14s}" + "".join(f"{row[m]:9.1f}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
+    _print_table({"Walk+Jog+Box": res, **res["per_action"], "all actions": res["all_actions"]})
     print(f"  ground truth: fs {res['all_actions']['gt_fs']:.1f} mm, gp {res['all_actions']['gt_gp']:.1f} mm")
+    return 0
+
+
+def _print_table(rows: dict[str, dict]) -> None:
+    print(f"  {'':16s}" + "".join(f"{m:>9s}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
+    for name, row in rows.items():
+        print(f"  {name:16s}" + "".join(f"{row[m]:9.1f}" for m in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")))
+
+
+def _eval_tracked(args: argparse.Namespace, kinpose, takes: list) -> int:
+    import sys
+
+    from anima.perceive import models
+    from anima.perceive.tracked import ROWS, evaluate_tracked, load_tracked
+
+    tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals)
+    progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
+    res = evaluate_tracked(kinpose.model, tracker, takes, models.cameras(), args.input, kinpose.sole_offset_m,
+                           progress)
+    out = {"dataset": args.dataset, "model": args.model, "input": args.input, "split": args.split,
+           "tracker": args.tracker, **res}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"KinPose + universal tracker on HumanEva-I {args.split} ({args.input} input), at {res['rate_hz']:g} Hz: "
+          f"{res['sequences']} sequences, {res['frames']} frames, {res['resets']} resets "
+          f"({res['resets_per_minute']:.1f} per minute), residual force {res['residual_force_n']:.0f} N, "
+          f"{res['fps']:.0f} fps policy + simulation ({res['fps_pipeline']:.0f} with lifting and IK; "
+          "one core, CPU time)")
+    for scope, pick in (("Walk+Jog+Box", lambda t: t), ("all actions", lambda t: t["all_actions"])):
+        print(f" {scope}:")
+        _print_table({row: pick(res["rows"][row]) for row in ROWS})
     return 0
 
 
@@ -132,7 +163,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        epilog="example: anima perceive train --dataset humaneva --model kinematic --minutes 20 "
                               "--out runs/kinpose")
     p.add_argument("--dataset", choices=DATASETS, default="humaneva")
-    p.add_argument("--model", choices=MODELS, default="kinematic")
+    p.add_argument("--model", choices=("kinematic",), default="kinematic", help="the trainable model: KinPose")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     add_config_flags(p, TrainConfig)
@@ -144,13 +175,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_export)
 
     p = sub.add_parser("eval", help="MPJPE, PA-MPJPE, Accel, FS, GP, fps on HumanEva-I Validate",
-                       epilog="example: anima perceive eval --dataset humaneva --model kinematic --input noisy --json")
+                       epilog="example: anima perceive eval --dataset humaneva --model tracked --input noisy --json")
     p.add_argument("--dataset", choices=DATASETS, default="humaneva")
     p.add_argument("--model", choices=MODELS, default="kinematic")
     p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped model)")
     p.add_argument("--input", choices=INPUTS, default="clean", help="GT 2D keypoints, or with detector corruption")
     p.add_argument("--split", choices=("test", "val"), default="test",
                    help="test: Validate/S1-3; val: the validation carve of Train (make choices there)")
+    p.add_argument("--tracker", default="tracker", help="--model tracked: the tracker (shipped name, run, checkpoint)")
+    p.add_argument("--residual", action=argparse.BooleanOptionalAction, default=True,
+                   help="--model tracked: the tracker's residual forces (--no-residual: none)")
+    p.add_argument("--angle-residuals", action=argparse.BooleanOptionalAction, default=True,
+                   help="--model tracked: the tracker's residual target angles (--no-angle-residuals: PD to the "
+                        "reference)")
+    p.add_argument("--verbose", action="store_true", help="one progress line per sequence on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
 

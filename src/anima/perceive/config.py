@@ -8,7 +8,8 @@ from anima.config import option
 from anima.errors import ConfigError
 
 DATASETS = ("humaneva",)
-MODELS = ("kinematic",)
+MODELS = ("kinematic", "tracked")
+"""``kinematic``: KinPose; ``tracked``: KinPose followed by the universal tracker (:mod:`anima.perceive.tracked`)."""
 INPUTS = ("clean", "noisy")
 
 

@@ -12,7 +12,7 @@ has them: the pelvis 4.9 cm behind and 1 cm above the midpoint of the hips (on t
 themselves would put the root 5 cm off, and every root-relative joint with it.
 
 **Bone lengths**: the input's bone *directions* are kept and its lengths replaced by ``cmu08``'s
-(:func:`cmu08_targets`): walking the HumanEva tree from the pelvis, each child is placed at its parent plus
+(:func:`set_bone_lengths`): walking the HumanEva tree from the pelvis, each child is placed at its parent plus
 the ``cmu08`` length of that bone (measured at the rest pose) along the input's bone direction. The pelvis
 stays where the input has it, so the root is placed from the pelvis (horizontally exactly; its height is
 then set by the floor rule of :func:`ground_motion`).
@@ -207,7 +207,7 @@ class HumanEvaIK:
 
     def solve(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(root position ``[T, 3]``, root rotation ``[T, 3, 3]``, angles ``[T, D]``) whose points fit the
-        input ``joints [T, 15, 3]`` with this skeleton's rest bone lengths (:func:`cmu08_targets`), in
+        input ``joints [T, 15, 3]`` with this skeleton's rest bone lengths (:func:`set_bone_lengths`), in
         weighted least squares. The trunk (pelvis -> thorax) and the neck (thorax -> head) run through
         bending joints, so their lengths change a little with the bend (1 cm at 0.2 rad of ``upperback``):
         a pose of this skeleton is recovered exactly when its spine and neck are straight, and to about that
@@ -217,7 +217,7 @@ class HumanEvaIK:
         angles = np.zeros((t, d))
         w = np.repeat(self.weights, 3)
         prior = np.concatenate([np.zeros(6), np.full(d, cfg.angle_prior)])
-        targets = cmu08_targets(joints, self.bone_lengths)
+        targets = set_bone_lengths(joints, self.bone_lengths)
         for _ in range(cfg.iterations):
             pos, rot, hinges = self.kin.forward(root_pos, root_rot, angles)
             err = (targets - self._points(pos, rot)).reshape(t, -1)
@@ -247,7 +247,7 @@ def _orthonormal(up: np.ndarray, left: np.ndarray) -> np.ndarray:
     return np.stack([lft, u, np.cross(lft, u)], axis=-1)
 
 
-def cmu08_targets(joints: np.ndarray, bone_lengths: np.ndarray) -> np.ndarray:
+def set_bone_lengths(joints: np.ndarray, bone_lengths: np.ndarray) -> np.ndarray:
     """``joints [T, 15, 3]`` with every bone's length set to ``bone_lengths [15]`` (indexed by the child
     joint) along its own direction, from the pelvis outward (module docstring)."""
     out = joints.copy()

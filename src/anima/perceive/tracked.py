@@ -1,0 +1,228 @@
+"""``--model tracked`` ("KinPose + universal tracker"): the kinematic estimate, tracked by a simulated humanoid.
+
+Per sequence: KinPose's world joints (:func:`anima.perceive.lifter.estimate_world`) are resampled to the
+tracker's 30 Hz policy rate, turned into a ``cmu08`` motion by inverse kinematics
+(:func:`anima.perceive.ik.joints_to_motion`), and followed from the first to the last frame by the shipped
+universal tracker (:func:`anima.track.follow.follow_motion`: mean action, 15 PD substeps of a 450 Hz
+simulation per frame, implicit residual forces on the root, the humanoid put back onto the reference at
+every fall, each such **reset** counted). The output is the simulated humanoid's own 15 HumanEva points
+(:class:`anima.perceive.ik.HumanEvaIK`'s joint map on the simulated qpos), at 30 Hz.
+
+This is SimPoE's physics stage *without* its kinematic refinement unit (no keypoint evidence reaches the
+humanoid: it sees only the kinematic estimate) and *without* meta-PD (fixed PD gains), with a tracker trained
+on CMU mocap, not on estimates. It is not SimPoE. Nor is it causal: the tracker's observation holds the
+reference 1, 2, 4, 8 and 15 policy steps ahead, so it runs with a fixed lag of 15 frames (0.5 s).
+
+**Foot points** (FS and GP) are on the humanoid's foot geoms: each foot is a capsule (radius 4 cm); its two
+end spheres' lowest points (heel and toe: the capsule's axis ends lowered by the radius, in world z) are the
+foot points, 4 per frame, of the simulated (``tracked``) or kinematic (``reference``) qpos.
+
+**Bone lengths**: the humanoid has ``cmu08``'s proportions, not the subject's, which costs MPJPE on its own
+(the ``reference`` row of the evaluation measures how much). :func:`with_bone_lengths` gives the humanoid's
+bone directions the estimate's own bone lengths (per bone, the median over the sequence of KinPose's), a
+sequence-level (offline) post-processing reported as its own row.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import mujoco
+import numpy as np
+
+from anima.motion.rotations import quat_to_matrix
+from anima.perceive.humaneva import PARENTS
+from anima.perceive.ik import HumanEvaIK, joints_to_motion, set_bone_lengths
+from anima.perceive.run import resample
+
+TRACKER = "tracker"
+FOOT_BODIES = ("lfoot", "rfoot")
+
+
+@dataclasses.dataclass
+class Tracker:
+    """The universal tracker with what the pipeline needs around it (built once, reused per sequence)."""
+
+    env_cfg: object  # anima.sim.imitation.ImitationConfig
+    policy: object  # anima.rl.GaussianMLPPolicy
+    ik: HumanEvaIK
+    model: mujoco.MjModel  # the humanoid alone, for its foot geoms
+    residual: bool = True
+    angle_residuals: bool = True
+
+    @property
+    def fps(self) -> float:
+        return float(self.env_cfg.policy_hz)
+
+
+def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True) -> Tracker:
+    """The tracker ``run`` (a shipped name, run folder or checkpoint) on its ``cmu08`` humanoid.
+    ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference."""
+    from anima.humanoid import HumanoidConfig, build_humanoid, load_preset
+    from anima.track.runs import load_tracker
+
+    cfg, policy, _ = load_tracker(run)
+    env_cfg = cfg.env_config()
+    skeleton = load_preset(env_cfg.humanoid)
+    model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
+    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals)
+
+
+@dataclasses.dataclass
+class TrackedSequence:
+    """One tracked sequence, all at the tracker's rate (30 Hz)."""
+
+    kinematic: np.ndarray  # [T, 15, 3] KinPose's world joints, resampled
+    sim_joints: np.ndarray  # [T, 15, 3] the simulated humanoid's HumanEva points
+    ref_joints: np.ndarray  # [T, 15, 3] the IK reference's points (what the tracker was asked to follow)
+    sim_feet: np.ndarray  # [T, 4, 3] foot points of the simulated humanoid
+    ref_feet: np.ndarray  # [T, 4, 3] foot points of the reference
+    sim_qpos: np.ndarray  # [T, nq]
+    resets: list[int]
+    residual_force_n: float
+    ik_cpu_s: float
+    follow_cpu_s: float
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.sim_joints)
+
+
+def qpos_points(ik: HumanEvaIK, qpos: np.ndarray) -> np.ndarray:
+    """The 15 HumanEva points ``[T, 15, 3]`` of ``cmu08`` qpos ``[T, nq]`` (free root, then the hinges)."""
+    return ik.points_at(qpos[:, :3], quat_to_matrix(qpos[:, 3:7]), qpos[:, 7:])
+
+
+def foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
+    """Heel and toe of both foot capsules ``[T, 4, 3]`` (module docstring) for qpos ``[T, nq]``."""
+    geoms = [model.body(b).geomadr[0] for b in FOOT_BODIES]
+    data = mujoco.MjData(model)
+    out = np.zeros((len(qpos), 2 * len(geoms), 3))
+    for t, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        for k, g in enumerate(geoms):
+            radius, half = model.geom_size[g, :2]
+            axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
+            for s, sign in enumerate((-1.0, 1.0)):
+                out[t, 2 * k + s] = data.geom_xpos[g] + sign * half * axis - np.array([0.0, 0.0, radius])
+    return out
+
+
+def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimate") -> TrackedSequence:
+    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring)."""
+    from anima.track.follow import follow_motion
+
+    kinematic, _ = resample(np.asarray(joints, np.float64), fps, tracker.fps)
+    start = time.process_time()
+    motion = joints_to_motion(kinematic, tracker.fps, tracker.ik, name=name)
+    ik_s = time.process_time() - start
+    start = time.process_time()
+    followed = follow_motion(tracker.policy, tracker.env_cfg, motion, residual=tracker.residual,
+                             angle_residuals=tracker.angle_residuals)
+    follow_s = time.process_time() - start
+    return TrackedSequence(kinematic, qpos_points(tracker.ik, followed.sim_qpos),
+                           qpos_points(tracker.ik, followed.ref_qpos), foot_points(tracker.model, followed.sim_qpos),
+                           foot_points(tracker.model, followed.ref_qpos), followed.sim_qpos, followed.resets,
+                           followed.residual_force_n, ik_s, follow_s)
+
+
+def with_bone_lengths(joints: np.ndarray, estimate: np.ndarray) -> np.ndarray:
+    """``joints [T, 15, 3]`` with each bone as long as the median over the sequence of that bone in
+    ``estimate [T', 15, 3]`` (directions and the pelvis kept)."""
+    lengths = np.array([np.median(np.linalg.norm(estimate[:, j] - estimate[:, p], axis=-1)) if p >= 0 else 0.0
+                        for j, p in enumerate(PARENTS)])
+    return set_bone_lengths(joints, lengths)
+
+
+ROWS = ("tracked", "tracked_bones", "reference", "kinematic")
+"""The rows of the tracked evaluation (all at 30 Hz, :func:`sequence_rows`)."""
+
+
+def grounded_soles(feet: np.ndarray) -> np.ndarray:
+    """Foot points shifted in height so that the 5th percentile of each frame's lowest one is at ``z = 0``.
+    The tracker's environment grounds a reference on its lowest *joint* (the ankle), which leaves the
+    reference's foot capsules 4 cm under the floor; the kinematic reference's FS and GP are measured after
+    this shift, as if it stood on its soles."""
+    from anima.perceive.ik import FLOOR_PERCENTILE
+
+    out = feet.copy()
+    out[..., 2] -= np.percentile(feet[..., 2].min(axis=1), FLOOR_PERCENTILE)
+    return out
+
+
+def _row(pred: np.ndarray, feet: np.ndarray, gt: np.ndarray, gt_feet: np.ndarray) -> dict[str, tuple[float, int]]:
+    from anima.metrics import pose
+
+    t = len(gt)
+    return {"mpjpe": (pose.mpjpe_mm(pred, gt), t), "pa_mpjpe": (pose.pa_mpjpe_mm(pred, gt), t),
+            "accel": (pose.accel_error_mm(pred, gt), t - 2) if t >= 3 else (0.0, 0),
+            "fs": (pose.foot_sliding_mm(feet), t - 1), "gp": (pose.ground_penetration_mm(feet), t),
+            "gt_fs": (pose.foot_sliding_mm(gt_feet), t - 1), "gt_gp": (pose.ground_penetration_mm(gt_feet), t)}
+
+
+def sequence_rows(seq: TrackedSequence, estimate: np.ndarray, gt: np.ndarray, sole_m: float
+                  ) -> dict[str, dict[str, tuple[float, int]]]:
+    """Each row's metrics of one sequence, against the ground truth ``gt`` resampled to 30 Hz:
+    ``tracked`` (the humanoid), ``tracked_bones`` (the humanoid with the estimate's bone lengths),
+    ``reference`` (the IK of the estimate, not simulated) and ``kinematic`` (KinPose itself, ankles lowered
+    by the sole offset ``sole_m`` as in ``perceive eval``)."""
+    from anima.metrics import pose
+    from anima.perceive.humaneva import ANKLES
+
+    gt_feet = pose.foot_points(gt, ANKLES, sole_m)
+    return {"tracked": _row(seq.sim_joints, seq.sim_feet, gt, gt_feet),
+            "tracked_bones": _row(with_bone_lengths(seq.sim_joints, estimate), seq.sim_feet, gt, gt_feet),
+            "reference": _row(seq.ref_joints, grounded_soles(seq.ref_feet), gt, gt_feet),
+            "kinematic": _row(seq.kinematic, pose.foot_points(seq.kinematic, ANKLES, sole_m), gt, gt_feet)}
+
+
+def _tables(rows: dict[str, list[dict]]) -> dict:
+    from anima.perceive.evaluate import _mean
+    from anima.perceive.humaneva import TABLE_ACTIONS
+
+    protocol = [r for name in TABLE_ACTIONS.values() for r in rows.get(name, [])]
+    return {**_mean(protocol),
+            "per_action": {short: _mean(rows[name]) for short, name in TABLE_ACTIONS.items() if name in rows},
+            "all_actions": _mean([r for action in rows.values() for r in action])}
+
+
+def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, variant: str, sole_m: float,
+                     progress=None) -> dict:
+    """The JSON object of ``perceive eval --model tracked``: the ``tracked`` row's metrics at the top (and
+    per action), every row of :data:`ROWS` under ``rows``, the resets, the mean residual force, and the
+    speed: ``fps`` = frames per CPU second of the tracker's policy and simulation (one core, one torch
+    thread), ``fps_pipeline`` with the lifting and IK included."""
+    from collections import defaultdict
+
+    from anima.perceive.evaluate import input_keypoints
+    from anima.perceive.humaneva import FPS, NUM_CAMERAS
+    from anima.perceive.lifter import estimate_world
+    from anima.perceive.train import camera_of
+
+    by_row: dict[str, dict[str, list]] = {r: defaultdict(list) for r in ROWS}
+    resets = frames = 0
+    force = lift_s = ik_s = follow_s = 0.0
+    for take in takes:
+        for c in range(NUM_CAMERAS):
+            kp, conf = input_keypoints(take, c, variant)
+            start = time.process_time()
+            estimate = estimate_world(kinpose, kp, conf, camera_of(cameras, take, c))
+            lift_s += time.process_time() - start
+            seq = track(tracker, estimate, FPS, name=f"{take.key}/C{c + 1}")
+            gt, _ = resample(take.joints, FPS, tracker.fps)
+            for row, values in sequence_rows(seq, estimate, gt[: seq.num_frames], sole_m).items():
+                by_row[row][take.action].append(values)
+            resets += len(seq.resets)
+            frames += seq.num_frames
+            force += seq.residual_force_n * seq.num_frames
+            ik_s, follow_s = ik_s + seq.ik_cpu_s, follow_s + seq.follow_cpu_s
+            if progress is not None:
+                progress(f"{take.key}/C{c + 1}: {seq.num_frames} frames, {len(seq.resets)} resets")
+    tables = {row: _tables(by_row[row]) for row in ROWS}
+    return {**tables["tracked"], "rows": tables, "resets": resets, "frames": frames,
+            "resets_per_minute": resets / (frames / tracker.fps / 60.0), "residual_force_n": force / frames,
+            "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s),
+            "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
+            "residual": tracker.residual, "angle_residuals": tracker.angle_residuals}
