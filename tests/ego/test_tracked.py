@@ -41,7 +41,7 @@ class _OracleEstimator:
 
 @pytest.fixture(scope="module")
 def tracker() -> Tracker:
-    return Tracker.load()
+    return Tracker.load(TrackedConfig(smooth=0.0))  # the estimate exactly as given (the oracle is exact)
 
 
 @pytest.fixture(scope="module")

@@ -21,9 +21,21 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_method(args: argparse.Namespace, methods: tuple[str, ...]) -> None:
+    from anima.errors import ConfigError
+
+    if args.method not in methods:
+        raise ConfigError(f"--task {args.task} takes --method {' or '.join(methods)}, not {args.method!r}")
+
+
 def _train(args: argparse.Namespace) -> int:
     from anima.config import run_config_from_args
-    from anima.ego.config import TrainConfig
+    from anima.ego.config import FORECAST_MODELS, ForecastConfig, TrainConfig
+
+    if args.task == "forecast":
+        _check_method(args, FORECAST_MODELS)
+        return _train_forecast(args, run_config_from_args(ForecastConfig, args, Path(args.out) / "config.json"))
+    _check_method(args, ("posereg",))
     from anima.ego.posereg import train
 
     cfg = run_config_from_args(TrainConfig, args, Path(args.out) / "config.json")
@@ -39,16 +51,42 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_forecast(args: argparse.Namespace, cfg) -> int:
+    import dataclasses
+
+    from anima.atomic import atomic_write_text
+    from anima.config import config_to_dict
+    from anima.ego.forecast import train_forecaster
+
+    cfg = dataclasses.replace(cfg, model=args.method)
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(Path(args.out) / "config.json", json.dumps(config_to_dict(cfg)))
+    print(f"ego train forecast {cfg.model}: {cfg} -> {args.out}", flush=True)
+
+    def progress(rec: dict) -> None:
+        print(f"step {rec['step']}: train {rec['train_loss']:.4f} val e_pose_3s {rec['val_e_pose_3s']:.4f} "
+              f"(best {rec['best_val']:.4f}) {rec['seconds']:.0f} s", flush=True)
+
+    payload = train_forecaster(cfg, args.data, args.out, resume=args.resume, progress=progress)
+    print(f"{cfg.model}: {payload['step']} steps, {payload['seconds']:.0f} CPU s, best validation e_pose_3s "
+          f"{payload['best_val']:.4f} at step {payload['best_step']}")
+    return 0
+
+
 def _eval(args: argparse.Namespace) -> int:
     import torch
 
+    from anima.ego.config import TASK_METHODS
     from anima.ego.dataset import load_folder
     from anima.ego.posereg import evaluate, load_model
 
+    _check_method(args, TASK_METHODS[args.task])
     torch.set_num_threads(args.threads)
     seqs = load_folder(args.data)  # a wrong folder fails before the weights load
     est = load_model(args.run)
-    if args.method == "tracked":
+    if args.task == "forecast":
+        res, extra = _eval_forecast(args, est, seqs)
+    elif args.method == "tracked":
         res, extra = _eval_tracked(args, est, seqs)
     else:
         smooth = float(args.smooth or 0.0)  # the kinematic estimate filtered as --method tracked filters it
@@ -63,6 +101,18 @@ def _eval(args: argparse.Namespace) -> int:
         for key, val in out.items():
             print(f"  {key:14s} {val:.4f}" if isinstance(val, float) else f"  {key:14s} {val}")
     return 0
+
+
+def _eval_forecast(args: argparse.Namespace, est, seqs) -> tuple[dict, dict]:
+    from anima.ego.forecast import evaluate_forecast, hold, load_forecaster
+
+    if args.method == "hold":
+        res = evaluate_forecast(est, hold, seqs)
+        return {**res, "frames": res["windows"]}, {"windows": res["windows"]}
+    if not args.forecaster:
+        raise FileNotFoundError(f"--method {args.method} needs --forecaster RUN (`anima ego train --task forecast`)")
+    res = evaluate_forecast(est, load_forecaster(args.forecaster), seqs)
+    return {**res, "frames": res["windows"]}, {"forecaster": args.forecaster, "windows": res["windows"]}
 
 
 def _tracker_and_threshold(args: argparse.Namespace, est):
@@ -126,8 +176,18 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    import dataclasses
+
     from anima.config import add_config_flags
-    from anima.ego.config import EVAL_BASELINES, METHODS, TASKS, RenderConfig, TrackedConfig, TrainConfig
+    from anima.ego.config import (
+        EVAL_BASELINES,
+        METHODS,
+        TASKS,
+        ForecastConfig,
+        RenderConfig,
+        TrackedConfig,
+        TrainConfig,
+    )
     from anima.ego.dataset import __doc__ as schema
 
     top = subparsers.add_parser("ego", help="egocentric pose: the wearer's body from a head-mounted camera")
@@ -144,18 +204,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_flags(p, RenderConfig)
     p.set_defaults(func=_render)
 
-    p = sub.add_parser("train", help="train PoseReg (flow -> CNN -> BiLSTM -> per-frame state)",
+    p = sub.add_parser("train", help="train PoseReg (flow -> CNN -> BiLSTM -> per-frame state) or a forecasting "
+                                     "baseline (erd, aclstm: past angles -> future angles)",
                        epilog="example: anima ego train --task estimate --method posereg "
-                              "--data runs/ego/data/cross/train --out runs/ego_posereg --minutes 10")
+                              "--data runs/ego/data/cross/train --out runs/ego_posereg --minutes 10; "
+                              "anima ego train --task forecast --method erd --data ... --out runs/ego_erd --minutes 3")
     p.add_argument("--task", choices=TASKS, default="estimate")
-    p.add_argument("--method", choices=METHODS, default="posereg")
+    p.add_argument("--method", choices=METHODS, default="posereg", help="posereg (estimate); erd, aclstm (forecast)")
     p.add_argument("--data", required=True, help="folder of training sequences (validation is carved from it)")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     add_config_flags(p, TrainConfig)
+    shared = {f.name for f in dataclasses.fields(TrainConfig)} | {"model"}
+    add_config_flags(p, ForecastConfig, skip=tuple(shared))  # a shared flag (--minutes, --lr, ...) sets both
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="E_pose, E_vel, A_accl (digest §7.4; hands left out), averaged over sequences",
+    p = sub.add_parser("eval", help="E_pose, E_vel, A_accl (estimate) or e_pose_1s, e_pose_3s (forecast), digest §7.4; "
+                                    "hands left out; averaged over sequences",
                        epilog="example: anima ego eval --data runs/ego/data/cross/test --task estimate "
                               "--method posereg")
     p.add_argument("--data", required=True, help="folder of sequences")
@@ -163,8 +228,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS + EVAL_BASELINES, default="posereg",
                    help="posereg; mean-pose: the run's training mean angles at every frame (ignores the video); "
                         "tracked: PoseReg's estimate followed in physics by the universal tracker, value-based "
-                        "fail-safe (adds n_reset, n_failsafe, n_fall)")
+                        "fail-safe (adds n_reset, n_failsafe, n_fall); forecast: hold (PoseReg's last observed "
+                        "frame held), erd, aclstm (--forecaster RUN)")
     p.add_argument("--run", default=None, help="PoseReg run directory or checkpoint (default: the shipped weights)")
+    p.add_argument("--forecaster", default=None, help="forecast run directory or checkpoint (method erd, aclstm)")
     add_config_flags(p, TrackedConfig, skip=("kappa",))
     _failsafe_flag(p)
     p.add_argument("--threads", type=int, default=1)
