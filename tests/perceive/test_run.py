@@ -52,6 +52,24 @@ def test_run_writes_video_poses_and_the_metrics_of_eval(tmp_path, tiny_run, caps
         assert f["joints_3d"].shape == (12, 15, 3) and float(f["fps"]) == 60.0
 
 
+def test_run_tracked_shows_the_humanoid_beside_the_estimate(tmp_path, tiny_run, capsys):
+    import imageio.v2 as imageio
+
+    src = _write_input(tmp_path / "kp.npz", frames=20)
+    video, poses = tmp_path / "out.mp4", tmp_path / "poses.npz"
+    assert main(["perceive", "run", str(src), "--model", "tracked", "-o", str(video), "--out-npz", str(poses),
+                 "--run", str(tiny_run), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames"] == 10 and out["rate_hz"] == 30.0 and out["resets"] >= 0  # 20 frames at 60 Hz
+    assert set(out["rows"]) == {"tracked", "tracked_bones", "reference", "kinematic"}
+    frame = imageio.get_reader(video).get_data(0)
+    half = frame.shape[1] // 2
+    assert frame.shape[1] == 2 * 600 and frame.shape[0] == 464  # two panels of the camera's 2 (cx, cy), in 8 px
+    assert frame[:, :half].std() > frame[:, half:].std() / 4  # the rendered scene, not an empty panel
+    with np.load(poses) as f:
+        assert f["joints_3d"].shape == (10, 15, 3) and float(f["fps"]) == 30.0
+
+
 @pytest.mark.parametrize(("override", "message"), [
     ({"keypoints_2d": np.zeros((12, 17, 2))}, r"keypoints_2d: expected shape \[T, 15, 2\], got \[12, 17, 2\]"),
     ({"K": None}, r"missing key 'K'"),

@@ -98,3 +98,9 @@ def test_evaluate_tracked_reports_every_row_resets_and_speed(tracker, humaneva_f
     assert res["fps"] > res["fps_pipeline"] > 0 and res["resets"] >= 0
     kin, ref = res["rows"]["kinematic"], res["rows"]["reference"]
     assert kin["mpjpe"] != ref["mpjpe"] and kin["gt_fs"] == ref["gt_fs"]  # one ground truth, different rows
+
+
+def test_a_single_frame_stands_on_the_reference(tracker, walk):
+    seq = track(tracker, cmu_to_humaneva(walk)[:2], 60.0)  # 2 frames at 60 Hz: 1 at the tracker's 30 Hz
+    assert seq.num_frames == 1 and seq.resets == []
+    np.testing.assert_allclose(seq.sim_joints, seq.ref_joints)

@@ -135,20 +135,45 @@ def _run(args: argparse.Namespace) -> int:
     data = read_keypoints(args.keypoints)
     kinpose = models.kinpose(args.run)
     joints = estimate(kinpose.model, data)
-    if args.out_npz:
-        write_poses(args.out_npz, joints, data.fps)
-    frames = write_video(args.output, skeleton_frames(data, joints, f"KinPose: {Path(args.keypoints).name}"), data.fps)
-    out = {"input": str(args.keypoints), "frames": frames, "video": str(args.output), "model": "kinematic"}
-    if data.gt is not None:
-        out.update(run_metrics(joints, data.gt, kinpose.sole_offset_m))
+    out = {"input": str(args.keypoints), "video": str(args.output), "model": args.model}
+    if args.model == "tracked":
+        out.update(_run_tracked(args, data, joints, kinpose.sole_offset_m))
+    else:
+        if args.out_npz:
+            write_poses(args.out_npz, joints, data.fps)
+        title = f"KinPose: {Path(args.keypoints).name}"
+        out["frames"] = write_video(args.output, skeleton_frames(data, joints, title), data.fps)
+        if data.gt is not None:
+            out.update(run_metrics(joints, data.gt, kinpose.sole_offset_m))
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"wrote {args.output} ({frames} frames)" + (f" and {args.out_npz}" if args.out_npz else ""))
-        for key in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp"):
+        print(f"wrote {args.output} ({out['frames']} frames)" + (f" and {args.out_npz}" if args.out_npz else ""))
+        for key in ("mpjpe", "pa_mpjpe", "accel", "fs", "gp", "resets"):
             if key in out:
                 print(f"  {key:9s} {out[key]:.1f}")
     return 0
+
+
+def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
+    """The tracked part of ``perceive run``: follow, write the video (and poses), and the metrics."""
+    from anima.perceive.run import resample, tracked_video_frames, write_poses
+    from anima.perceive.tracked import load_tracked, sequence_rows, track
+    from anima.render import write_video
+
+    tracker = load_tracked(args.tracker)
+    seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem)
+    if args.out_npz:
+        write_poses(args.out_npz, seq.sim_joints, tracker.fps)
+    title = f"KinPose + universal tracker: {Path(args.keypoints).name}"
+    out = {"frames": write_video(args.output, tracked_video_frames(tracker, data, seq, title), tracker.fps),
+           "rate_hz": tracker.fps, "resets": len(seq.resets), "residual_force_n": seq.residual_force_n}
+    if data.gt is not None:
+        gt = resample(data.gt, data.fps, tracker.fps)[0][: seq.num_frames]
+        rows = sequence_rows(seq, joints, gt, sole_m)
+        out.update({k: v for k, (v, _) in rows["tracked"].items()})
+        out["rows"] = {row: {k: v for k, (v, _) in metrics.items()} for row, metrics in rows.items()}
+    return out
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -199,6 +224,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, help="output .mp4")
     p.add_argument("--out-npz", type=Path, default=None, help="also write joints_3d [T, 15, 3] (world, m) and fps")
     p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped model)")
+    p.add_argument("--model", choices=MODELS, default="kinematic",
+                   help="tracked: the simulated humanoid (30 Hz) beside the kinematic estimate")
+    p.add_argument("--tracker", default="tracker", help="--model tracked: the tracker (shipped name, run, checkpoint)")
     p.add_argument("--json", action="store_true", help="print one JSON object (with gt_3d: the metrics of eval)")
     p.set_defaults(func=_run)
 

@@ -139,6 +139,23 @@ def skeleton_frames(data: KeypointInput, joints: np.ndarray, title: str):
         yield caption(np.asarray(image), f"{title}  frame {t + 1}/{len(joints)}")
 
 
+def tracked_video_frames(tracker, data: KeypointInput, seq, title: str):
+    """``perceive run --model tracked``: per tracked frame (30 Hz), the simulated humanoid from the input
+    camera (left; a red bar under a frame where it was reset onto the estimate) beside the kinematic
+    estimate's skeleton (right, :func:`skeleton_frames`), both with the input keypoints."""
+    from anima.perceive.tracked import humanoid_frames
+    from anima.render import caption
+
+    kp, conf = resample(data.keypoints, data.fps, tracker.fps, data.confidence)
+    gt = None if data.gt is None else resample(data.gt, data.fps, tracker.fps)[0]
+    at_rate = dataclasses.replace(data, keypoints=kp, confidence=conf, gt=gt, fps=tracker.fps)
+    size = tuple(-(-side // 8) * 8 for side in data.camera.size)
+    left = humanoid_frames(tracker, seq, data.camera, size, (kp, conf))
+    right = skeleton_frames(at_rate, seq.kinematic, "KinPose (kinematic estimate)")
+    for t, (sim, kin) in enumerate(zip(left, right, strict=False)):
+        yield caption(np.concatenate([sim, kin], axis=1), f"{title}  frame {t + 1}/{seq.num_frames}")
+
+
 def run_metrics(joints: np.ndarray, gt: np.ndarray, sole_m: float) -> dict[str, float]:
     """The metrics of ``perceive eval`` for one sequence (``anima.perceive.evaluate.sequence_metrics``)."""
     from anima.perceive.evaluate import sequence_metrics

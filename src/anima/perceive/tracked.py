@@ -111,7 +111,9 @@ def foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
 
 
 def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimate") -> TrackedSequence:
-    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring)."""
+    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring). A sequence of
+    a single frame at the tracker's rate has no step to simulate: the humanoid stands on the reference."""
+    from anima.humanoid import motion_to_qpos
     from anima.track.follow import follow_motion
 
     kinematic, _ = resample(np.asarray(joints, np.float64), fps, tracker.fps)
@@ -119,13 +121,18 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
     motion = joints_to_motion(kinematic, tracker.fps, tracker.ik, name=name)
     ik_s = time.process_time() - start
     start = time.process_time()
-    followed = follow_motion(tracker.policy, tracker.env_cfg, motion, residual=tracker.residual,
-                             angle_residuals=tracker.angle_residuals)
+    if motion.num_frames < 2:
+        sim_qpos = ref_qpos = motion_to_qpos(motion)
+        resets, force = [], 0.0
+    else:
+        followed = follow_motion(tracker.policy, tracker.env_cfg, motion, residual=tracker.residual,
+                                 angle_residuals=tracker.angle_residuals)
+        sim_qpos, ref_qpos = followed.sim_qpos, followed.ref_qpos
+        resets, force = followed.resets, followed.residual_force_n
     follow_s = time.process_time() - start
-    return TrackedSequence(kinematic, qpos_points(tracker.ik, followed.sim_qpos),
-                           qpos_points(tracker.ik, followed.ref_qpos), foot_points(tracker.model, followed.sim_qpos),
-                           foot_points(tracker.model, followed.ref_qpos), followed.sim_qpos, followed.resets,
-                           followed.residual_force_n, ik_s, follow_s)
+    return TrackedSequence(kinematic, qpos_points(tracker.ik, sim_qpos), qpos_points(tracker.ik, ref_qpos),
+                           foot_points(tracker.model, sim_qpos), foot_points(tracker.model, ref_qpos), sim_qpos,
+                           resets, force, ik_s, follow_s)
 
 
 def with_bone_lengths(joints: np.ndarray, estimate: np.ndarray) -> np.ndarray:
@@ -226,3 +233,51 @@ def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, vari
             "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s),
             "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
             "residual": tracker.residual, "angle_residuals": tracker.angle_residuals}
+
+
+INPUT_CAMERA = "input"
+
+
+def input_camera_scene(tracker: Tracker, camera, size: tuple[int, int]) -> mujoco.MjModel:
+    """The humanoid on its stage with a MuJoCo camera named :data:`INPUT_CAMERA` where the input camera is:
+    at its centre, MuJoCo's camera axes (x right, y up, looking down -z) from the world-to-camera rotation's
+    rows (OpenCV's x right, y down, z forward), the vertical field of view from ``fy`` and the image height
+    ``size[1]`` (the principal point is taken at the image centre)."""
+    from anima.humanoid import HumanoidConfig, build_spec
+    from anima.render import add_stage
+
+    spec = build_spec(tracker.ik.skeleton, HumanoidConfig(actuators=False))
+    add_stage(spec)
+    fovy = float(np.degrees(2.0 * np.arctan(0.5 * size[1] / camera.K[1, 1])))
+    spec.worldbody.add_camera(name=INPUT_CAMERA, pos=camera.center, fovy=fovy,
+                              xyaxes=np.concatenate([camera.R[0], -camera.R[1]]))
+    return spec.compile()
+
+
+def humanoid_frames(tracker: Tracker, seq: TrackedSequence, camera, size: tuple[int, int], keypoints=None):
+    """RGB frames ``[H, W, 3]`` of the simulated humanoid seen from the input camera, one per tracked frame;
+    with ``keypoints`` (``([T, 15, 2] px, [T, 15] confidence)`` at the tracker's rate) the input keypoints
+    drawn on top (green)."""
+    from PIL import Image, ImageDraw
+
+    from anima.render import Renderer
+
+    model = input_camera_scene(tracker, camera, size)
+    data = mujoco.MjData(model)
+    renderer = Renderer(model, size[0], size[1], camera=INPUT_CAMERA, shadows=False)
+    resets = set(seq.resets)
+    try:
+        for t, q in enumerate(seq.sim_qpos):
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            image = Image.fromarray(renderer.render(data))
+            draw = ImageDraw.Draw(image)
+            if keypoints is not None:
+                for (u, v), c in zip(keypoints[0][t], keypoints[1][t], strict=True):
+                    if c > 0:
+                        draw.ellipse([u - 3, v - 3, u + 3, v + 3], fill=(40, 170, 60))
+            if t in resets:
+                draw.rectangle([0, size[1] - 12, size[0] - 1, size[1] - 1], fill=(220, 60, 40))  # a reset
+            yield np.asarray(image)
+    finally:
+        renderer.close()
