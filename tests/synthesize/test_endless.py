@@ -66,9 +66,14 @@ def test_kappa_conditions_on_the_simulated_motion_and_segments_go_on_from_the_si
     result, pasts = run
     np.testing.assert_array_equal(pasts[0][-1], result.sim_qpos[0])
     for k in range(1, SEGMENTS):
-        end = k * FUTURE
-        np.testing.assert_array_equal(pasts[k], result.sim_qpos[end - PAST : end + 1])  # simulated, not generated
-        assert np.abs(pasts[k] - result.ref_qpos[end - PAST : end + 1]).max() > 1e-3
+        before = result.segments[k - 1]
+        if not before.resets:  # the last second as simulated, not as generated
+            np.testing.assert_array_equal(pasts[k], before.sim_qpos[-(PAST + 1) :])
+            assert np.abs(pasts[k] - before.ref_qpos[-(PAST + 1) :]).max() > 1e-3
+        else:  # put back on the reference at its last reset: the reference up to there, then the simulation
+            cut = before.resets[-1]
+            lived = np.concatenate([before.ref_qpos[: cut + 1], before.sim_qpos[cut + 1 :]])
+            np.testing.assert_array_equal(pasts[k], lived[-(PAST + 1) :])
     continued = [k for k in range(1, SEGMENTS) if FUTURE not in result.segments[k - 1].resets]
     assert continued, "every segment ended in a fall: no seam to check"
     _, policy, env_cfg = models

@@ -6,7 +6,9 @@ Each segment: kappa samples the next ``FUTURE`` frames (2 s) from the last ``PAS
 velocity (``initial_state``), so the motion is physically continuous across segment seams. The first
 segment starts on the start clip's frame (its reference velocity). A fall (or a blown-up simulation) resets
 the humanoid onto the reference at that frame (:func:`anima.track.follow.follow_motion`) and counts in
-``falls``; the loop goes on from there.
+``falls``; the loop goes on from there. The humanoid's history then restarts too: kappa's next past holds
+the reference up to the reset and the simulation after it (a fallen body's frames followed by a jump back
+onto the reference would be a motion no training clip has: kappa extrapolates it into spins and dives).
 
 With ``retries > 0`` the loop looks ahead: a proposal the tracker falls on is simulated and thrown away,
 and kappa proposes again from the same state, up to ``retries`` times (the last try is kept whatever
@@ -93,10 +95,17 @@ def synthesize(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: Imitati
         out.fall_frames += [k * FUTURE + r for r in followed.resets]
         sim.append(followed.sim_qpos[1:])
         ref.append(followed.ref_qpos[1:])
-        history = np.concatenate([history, followed.sim_qpos[1:]])[-(PAST + 1) :]
+        history = np.concatenate([history, _lived(followed)])[-(PAST + 1) :]
         state = (followed.sim_qpos[-1], followed.final_qvel)
     out.sim_qpos, out.ref_qpos = np.concatenate(sim), np.concatenate(ref)
     return out
+
+
+def _lived(followed: FollowedMotion) -> np.ndarray:
+    """Frames ``1..`` of a followed segment as the humanoid's history: the reference up to its last reset
+    (where the humanoid was put back onto it), the simulation from there on."""
+    cut = followed.resets[-1] + 1 if followed.resets else 1
+    return np.concatenate([followed.ref_qpos[1:cut], followed.sim_qpos[cut:]])
 
 
 def foot_geoms(model: mujoco.MjModel) -> np.ndarray:
