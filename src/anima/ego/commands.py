@@ -91,7 +91,8 @@ def _eval(args: argparse.Namespace) -> int:
     else:
         smooth = float(args.smooth or 0.0)  # the kinematic estimate filtered as --method tracked filters it
         res, extra = evaluate(est, seqs, method=args.method, smooth=smooth), {"smooth": smooth}
-    out = {**res["metrics"], "sequences": res["sequences"], "frames": res["frames"], "method": args.method,
+    counts = {key: res[key] for key in ("sequences", "frames") if key in res}  # forecasts count windows instead
+    out = {**res["metrics"], **counts, "method": args.method,
            "task": args.task, "run": str(args.run or "shipped"), **extra}
     if args.per_sequence:
         out["per_sequence"] = res["per_sequence"]
@@ -108,11 +109,11 @@ def _eval_forecast(args: argparse.Namespace, est, seqs) -> tuple[dict, dict]:
 
     if args.method == "hold":
         res = evaluate_forecast(est, hold, seqs)
-        return {**res, "frames": res["windows"]}, {"windows": res["windows"]}
+        return res, {"windows": res["windows"]}
     if not args.forecaster:
         raise FileNotFoundError(f"--method {args.method} needs --forecaster RUN (`anima ego train --task forecast`)")
     res = evaluate_forecast(est, load_forecaster(args.forecaster), seqs)
-    return {**res, "frames": res["windows"]}, {"forecaster": args.forecaster, "windows": res["windows"]}
+    return res, {"forecaster": args.forecaster, "windows": res["windows"]}
 
 
 def _tracker_and_threshold(args: argparse.Namespace, est):
