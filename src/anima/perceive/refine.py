@@ -1,0 +1,126 @@
+"""SimPoE's kinematic refinement unit (digest §5.1 f): reprojection-gradient features through a differentiable
+forward kinematics, in torch. Code and tests only: it is not trained nor used by ``--model tracked`` yet.
+
+**Forward kinematics** (:class:`TorchKinematics`): the ``cmu08`` skeleton posed by a root position, a root
+rotation matrix and the hinge angles gives the 15 HumanEva points of :class:`anima.perceive.ik.HumanEvaIK`
+(the same joint map, the same numbers as its numpy forward kinematics).
+
+**One iteration** (:meth:`RefinementUnit.forward`, ``n`` of them, shared weights): the points ``X = FK(q)``,
+the confidence-weighted reprojection loss ``L = sum_j c_j ||pi(X_j) - x_j||^2`` in normalized image
+coordinates (pixels divided by the focal length, so ``L`` is about the same size for every camera), its
+gradient ``z = dL/dX`` (``[15, 3]``, by autograd, detached: a feature, never minimized) rotated into the
+root's frame, and ``delta q = U([z, q, c]) - U([0, q, c])``: an MLP ``U`` over the gradient, the current
+angles and the confidences, minus its value at ``z = 0``, so that a pose that already reprojects exactly
+is left as it is. ``delta q`` moves the hinge angles and the root position (root frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from anima.motion.rotations import quat_to_matrix
+from anima.motion.skeleton import Skeleton
+from anima.perceive.humaneva import NUM_JOINTS
+
+AXES = {"x": 0, "y": 1, "z": 2}
+GRADIENT_SCALE = 100.0  # z is ~1e-2 in normalized coordinates: bring it to the MLP's unit range
+
+
+def _axis_rotation(axis: int, theta: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices ``[B, 3, 3]`` about coordinate axis ``axis`` by ``theta [B]``."""
+    c, s = torch.cos(theta), torch.sin(theta)
+    out = torch.zeros(*theta.shape, 3, 3, dtype=theta.dtype)
+    i, j = [k for k in range(3) if k != axis]
+    out[..., axis, axis] = 1.0
+    out[..., i, i], out[..., j, j] = c, c
+    out[..., i, j], out[..., j, i] = -s, s
+    return out
+
+
+class TorchKinematics(nn.Module):
+    """Differentiable forward kinematics of a skeleton to the 15 HumanEva points (module docstring)."""
+
+    def __init__(self, skeleton: Skeleton):
+        super().__init__()
+        from anima.perceive.ik import anchors_of
+
+        self.skeleton = skeleton
+        self.parents = [j.parent for j in skeleton.joints]
+        self.axes = [[AXES[a] for a in j.dof_axes] for j in skeleton.joints]
+        self.slices = skeleton.dof_slices
+        self.register_buffer("offsets", torch.as_tensor(skeleton.offsets, dtype=torch.float64))
+        self.register_buffer("rest", torch.as_tensor(quat_to_matrix(skeleton.rest_quats), dtype=torch.float64))
+        anchors = anchors_of(skeleton)
+        self.anchor_joints = [skeleton.index(a.joint) for a in anchors]
+        self.register_buffer("anchor_offsets", torch.as_tensor(np.stack([a.offset for a in anchors]),
+                                                               dtype=torch.float64))
+
+    def forward(self, root_pos: torch.Tensor, root_rot: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
+        """Points ``[B, 15, 3]`` of root positions ``[B, 3]``, rotations ``[B, 3, 3]`` and angles ``[B, D]``."""
+        pos: list[torch.Tensor] = []
+        rot: list[torch.Tensor] = []
+        for i, p in enumerate(self.parents):
+            if p < 0:
+                pos.append(root_pos)
+                rot.append(root_rot @ self.rest[i])
+                continue
+            pos.append(pos[p] + (rot[p] @ self.offsets[i][:, None])[..., 0])
+            frame = rot[p] @ self.rest[i]
+            for axis, k in zip(self.axes[i], range(self.slices[i].start, self.slices[i].stop), strict=True):
+                frame = frame @ _axis_rotation(axis, angles[:, k])
+            rot.append(frame)
+        return torch.stack([pos[j] + (rot[j] @ self.anchor_offsets[k][:, None])[..., 0]
+                            for k, j in enumerate(self.anchor_joints)], dim=1)
+
+
+def reprojection_loss(points: torch.Tensor, observed: torch.Tensor, confidence: torch.Tensor,
+                      cam_rot: torch.Tensor, cam_t: torch.Tensor) -> torch.Tensor:
+    """``[B]``: ``sum_j c_j ||pi(X_j) - x_j||^2`` of world points ``[B, 15, 3]`` against keypoints ``[B, 15, 2]``
+    in normalized image coordinates (``(u - cx) / fx``, ``(v - cy) / fy``), for a world-to-camera rotation
+    ``[3, 3]`` and translation ``[3]``."""
+    cam = points @ cam_rot.T + cam_t
+    projected = cam[..., :2] / cam[..., 2:3]
+    return (confidence * ((projected - observed) ** 2).sum(-1)).sum(-1)
+
+
+def reprojection_gradient(points: torch.Tensor, observed: torch.Tensor, confidence: torch.Tensor,
+                          cam_rot: torch.Tensor, cam_t: torch.Tensor) -> torch.Tensor:
+    """``dL/dX`` ``[B, 15, 3]`` of :func:`reprojection_loss` (detached: a feature)."""
+    with torch.enable_grad():
+        x = points.detach().requires_grad_(True)
+        loss = reprojection_loss(x, observed, confidence, cam_rot, cam_t).sum()
+        (grad,) = torch.autograd.grad(loss, x)
+    return grad
+
+
+class RefinementUnit(nn.Module):
+    """``n`` shared-weight iterations of reprojection-gradient refinement (module docstring)."""
+
+    def __init__(self, skeleton: Skeleton, hidden: int = 256, iterations: int = 5):
+        super().__init__()
+        self.fk = TorchKinematics(skeleton)
+        self.iterations = iterations
+        d = skeleton.num_dofs
+        self.mlp = nn.Sequential(nn.Linear(3 * NUM_JOINTS + d + NUM_JOINTS, hidden), nn.Tanh(),
+                                 nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, d + 3)).double()
+
+    def step(self, z_root: torch.Tensor, angles: torch.Tensor, confidence: torch.Tensor) -> torch.Tensor:
+        """``delta q`` ``[B, D + 3]`` (angles, then the root position in the root frame)."""
+        features = torch.cat([GRADIENT_SCALE * z_root.flatten(1), angles, confidence], dim=1)
+        at_zero = torch.cat([torch.zeros_like(z_root.flatten(1)), angles, confidence], dim=1)
+        return self.mlp(features) - self.mlp(at_zero)
+
+    def forward(self, root_pos: torch.Tensor, root_rot: torch.Tensor, angles: torch.Tensor,
+                observed: torch.Tensor, confidence: torch.Tensor, cam_rot: torch.Tensor, cam_t: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(refined root position ``[B, 3]``, refined angles ``[B, D]``); the root rotation is kept."""
+        d = angles.shape[1]
+        for _ in range(self.iterations):
+            z = reprojection_gradient(self.fk(root_pos, root_rot, angles), observed, confidence, cam_rot, cam_t)
+            z_root = z @ root_rot  # rows: root_rot^T z per point
+            delta = self.step(z_root, angles, confidence)
+            angles = angles + delta[:, :d]
+            root_pos = root_pos + (root_rot @ delta[:, d:, None])[..., 0]
+        return root_pos, angles
