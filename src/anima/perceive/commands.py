@@ -180,7 +180,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
     from anima.perceive.config import DATASETS, INPUTS, MODELS, TrainConfig
 
-    top = subparsers.add_parser("perceive", help="3D human motion from 2D keypoints (KinPose baseline)")
+    top = subparsers.add_parser("perceive", help="3D human motion from 2D keypoints (KinPose, + universal tracker)")
     sub = top.add_subparsers(dest="perceive_command", metavar="ACTION")
     top.set_defaults(func=lambda a: (top.print_help(), 2)[1])
 
