@@ -18,4 +18,4 @@ if [ -d "$DATA/single/test" ]; then
   done
 fi
 echo "estimation loop:"
-nice -n 19 anima ego run "$DATA/cross/test/headcam/07_00.mp4" -o "$RUN/run_07_00.mp4" --run "$RUN"
+nice -n 19 anima ego run "$DATA/cross/test/headcam/07_00.mp4" -o "$RUN/run_07_00.mp4" --run "$RUN" --method posereg
