@@ -68,6 +68,13 @@ def test_segment_apd_hand_example():
     # one pair: the L2 norm over the flattened 60 x D segment = sqrt(60) * 0.2
     assert segment_apd(np.stack([base, shifted])) == pytest.approx(np.sqrt(HORIZON) * 0.2)
     assert segment_apd(np.stack([base, base])) == pytest.approx(0.0)
+    turned = base.copy()
+    turned[:, 2] += 2 * np.pi  # a whole turn is the same pose; 2 pi - 0.2 is 0.2 the other way round
+    assert segment_apd(np.stack([base, turned])) == pytest.approx(0.0, abs=1e-9)
+    turned[:, 2] -= 0.2
+    assert segment_apd(np.stack([base, turned])) == pytest.approx(np.sqrt(HORIZON) * 0.2)
+    # three segments: the mean of the three pairs 0.2, 0.2 and 0 (not a sum, not over ordered pairs with i = j)
+    assert segment_apd(np.stack([base, shifted, shifted])) == pytest.approx(np.sqrt(HORIZON) * 0.4 / 3)
     with pytest.raises(ValueError, match="segments"):
         segment_apd(np.stack([base[:30], shifted[:30]]))
 

@@ -11,7 +11,8 @@ a shorter or longer trajectory is an error, not silently scored.
 - for a stochastic method both are averaged over its K samples (the mean, never the best of K), and a
   method's score is the mean over windows of its per-window values;
 - ``APD`` of 2 s segments: the mean pairwise L2 distance between the K flattened ``[F, D]`` segments of
-  one context (:func:`anima.metrics.forecast.apd`, the same definition in radians), for distinct seeds;
+  one context or of distinct seeds (the definition of :func:`anima.metrics.forecast.apd`, in radians, with
+  the angle differences wrapped);
 - ``foot_sliding_mm`` of a simulated motion: the mean horizontal displacement per 30 Hz frame of a foot
   geom that touches the floor in both frames (:func:`foot_sliding_mm`).
 """
@@ -19,8 +20,6 @@ a shorter or longer trajectory is an error, not silently scored.
 from __future__ import annotations
 
 import numpy as np
-
-from anima.metrics import forecast
 
 HORIZON = 60
 
@@ -57,11 +56,18 @@ def fae(pred: np.ndarray, gt: np.ndarray) -> float:
 
 
 def segment_apd(segments: np.ndarray) -> float:
-    """APD of ``K`` 2 s segments ``[K, 60, D]`` generated from one context with distinct seeds (rad)."""
-    segments = np.asarray(segments)
+    """APD of ``K`` 2 s segments ``[K, 60, D]`` generated with distinct seeds (rad): the mean over the
+    ``K (K - 1) / 2`` pairs of the L2 norm of their flattened difference, each angle difference wrapped to
+    ``[-pi, pi)`` as in the MAE (two runs whose hinge angles differ by whole turns are the same motion)."""
+    segments = np.asarray(segments, dtype=np.float64)
     if segments.ndim != 3 or segments.shape[1] != HORIZON:
         raise ValueError(f"segments must be [K, {HORIZON}, D], got shape {segments.shape}")
-    return forecast.apd(segments)
+    k = len(segments)
+    if k < 2:
+        return 0.0
+    i, j = np.triu_indices(k, 1)
+    diff = (segments[i] - segments[j] + np.pi) % (2 * np.pi) - np.pi
+    return float(np.linalg.norm(diff.reshape(len(i), -1), axis=1).mean())
 
 
 def synthesis_scores(preds: np.ndarray, gts: np.ndarray) -> dict[str, float]:
