@@ -144,3 +144,13 @@ def test_evaluation_scores_the_simulated_angles_and_splits_the_resets(tracker, w
     always = evaluate_tracked(est, tracker, [seq], threshold=np.inf)["per_sequence"]["02_00"]
     assert always["n_failsafe"] == always["n_reset"] == FRAMES - 2 and always["n_fall"] == 0.0
     assert always["e_pose"] < 0.1 * row["e_pose"]  # reset onto the (true) estimate at every frame but the last
+
+
+def test_the_shipped_calibration_fits_the_shipped_tracker_and_posereg():
+    """Fails when the tracker or PoseReg is replaced without `anima ego failsafe` being rerun."""
+    from anima.ego.config import SHIPPED_FAILSAFE
+    from anima.ego.posereg import load_model
+
+    record = json.loads(SHIPPED_FAILSAFE.read_text())
+    threshold = load_threshold(SHIPPED_FAILSAFE, load_model(None), Tracker.load())
+    assert threshold == pytest.approx(0.6 * record["typical_value"]) and record["takes"] > 0
