@@ -66,7 +66,6 @@ def test_a_flipped_joint_map_cannot_fit(skeleton, ik):
     joints = ik.points_at(*hand_posed(skeleton))
     swap = {"l": "r", "r": "l"}
     flipped = {name: swap[cmu[0]] + cmu[1:] for name, cmu in CMU_JOINT_MAP.items() if cmu[0] in swap}
-    flipped["thorax"] = CMU_JOINT_MAP["thorax"]
     wrong = HumanEvaIK(skeleton, joint_map=flipped)
     error = np.linalg.norm(wrong.points_at(*wrong.solve(joints)) - joints, axis=-1).mean()
     right = np.linalg.norm(ik.points_at(*ik.solve(joints)) - joints, axis=-1).mean()

@@ -3,13 +3,8 @@
 The universal tracker is trained on the unscaled ``cmu08`` humanoid, so the humanoid is kept as it is and
 the estimate is brought to it.
 
-**Joint map** (:func:`anchors_of`; the limbs as in the CMU virtual views,
-:data:`anima.perceive.virtual.CMU_JOINT_MAP`): every HumanEva joint is a point fixed to one ``cmu08``
-body: limbs at bone starts (``lhumerus``, ``lradius``, ``lwrist``, ``lfemur``, ``ltibia``, ``lfoot`` and
-their right twins), the head at the end of the ``head`` bone, and the pelvis and the thorax where HumanEva
-has them: the pelvis 4.9 cm behind and 1 cm above the midpoint of the hips (on the root body), the thorax
-3.8 cm in front of and 1.5 cm above the midpoint of the shoulders (on the ``thorax`` body); the midpoints
-themselves would put the root 5 cm off, and every root-relative joint with it.
+**Joint map**: :func:`anima.perceive.virtual.anchors_of` (the one of the CMU virtual views): limbs at bone
+starts, the head at the end of the ``head`` bone, the pelvis and the thorax where HumanEva has them.
 
 **Bone lengths**: the input's bone *directions* are kept and its lengths replaced by ``cmu08``'s
 (:func:`set_bone_lengths`): walking the HumanEva tree from the pelvis, each child is placed at its parent plus
@@ -41,46 +36,11 @@ from anima.motion import Motion
 from anima.motion.rotations import matrix_to_quat, quat_to_matrix, rotvec_to_quat
 from anima.motion.skeleton import Skeleton
 from anima.perceive.humaneva import JOINTS, NUM_JOINTS, PARENTS
-from anima.perceive.virtual import CMU_JOINT_MAP
+from anima.perceive.virtual import CMU_JOINT_MAP, anchors_of
 
 HUMANOID = "cmu08"
 FLOOR_PERCENTILE = 5.0
 AXIS = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
-
-
-PELVIS_BEHIND_HIPS_M = 0.049
-PELVIS_ABOVE_HIPS_M = 0.010
-THORAX_BEFORE_SHOULDERS_M = 0.038
-THORAX_ABOVE_SHOULDERS_M = 0.015
-"""Where HumanEva's pelvis and thorax points sit on the body: the medians over the ``Train`` frames of the
-pelvis minus the midpoint of the hips and the thorax minus the midpoint of the shoulders, along the body's
-forward (``(lhip - rhip) x up``) and up axes (``python3 experiments/perceive_joint_offsets.py``). The
-pelvis point is behind the hip line (near the sacrum) and the thorax point in front of the shoulders."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Anchor:
-    """A point fixed in a skeleton joint's frame: ``joint`` name and ``offset`` (m, joint frame)."""
-
-    joint: str
-    offset: np.ndarray
-
-
-def anchors_of(skeleton: Skeleton, joint_map: dict[str, str] = CMU_JOINT_MAP) -> list[Anchor]:
-    """For each HumanEva joint, the point of a CMU skeleton (``cmu08``) it is (module docstring).
-
-    ``joint_map`` maps the limb joints to bone starts. The pelvis is a point of the root body and the
-    thorax one of the ``thorax`` body, placed from the rest pose by the offsets above (a CMU skeleton's root
-    frame is x left, y up, z forward, and its spine joints have no rest rotation); the head is the end of
-    the ``head`` bone."""
-    rest = skeleton.rest_positions()
-    mid = lambda a, b: 0.5 * (rest[skeleton.index(a)] + rest[skeleton.index(b)])  # noqa: E731
-    pelvis = mid("lfemur", "rfemur") + np.array([0.0, PELVIS_ABOVE_HIPS_M, -PELVIS_BEHIND_HIPS_M])
-    thorax = (mid("lhumerus", "rhumerus") + np.array([0.0, THORAX_ABOVE_SHOULDERS_M, THORAX_BEFORE_SHOULDERS_M])
-              - rest[skeleton.index("thorax")])
-    derived = {"pelvis": Anchor(skeleton.names[0], pelvis), "thorax": Anchor("thorax", thorax),
-               "head": Anchor("head", skeleton.joints[skeleton.index("head")].bone_end.copy())}
-    return [derived[name] if name in derived else Anchor(joint_map[name], np.zeros(3)) for name in JOINTS]
 
 
 @dataclasses.dataclass

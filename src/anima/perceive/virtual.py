@@ -1,20 +1,23 @@
 """Virtual cameras: CMU mocap in HumanEva's 15-joint format, seen by cameras like HumanEva's.
 
-**Joint map** (CMU ASF skeleton, the one of every CMU subject and of the ``cmu08`` humanoid; a CMU joint's
-position is the start of its bone, :meth:`anima.motion.Motion.global_transforms`):
+**Joint map** (:func:`anchors_of`; CMU ASF skeletons, those of every CMU subject and of the ``cmu08``
+humanoid): every HumanEva joint is a point fixed to one CMU body (:class:`Anchor`):
 
 | HumanEva | CMU |
 |---|---|
-| pelvis | midpoint of ``lfemur`` and ``rfemur`` (the hip joints; CMU's ``root`` sits ~10 cm higher) |
-| thorax | ``lowerneck`` (base of the neck, where the clavicles start: HumanEva's thorax is at shoulder height) |
-| lsho, lelb, lwri | ``lhumerus``, ``lradius``, ``lwrist`` |
-| rsho, relb, rwri | ``rhumerus``, ``rradius``, ``rwrist`` |
-| lhip, lkne, lank | ``lfemur``, ``ltibia``, ``lfoot`` |
-| rhip, rkne, rank | ``rfemur``, ``rtibia``, ``rfoot`` |
-| head | the end of CMU's ``head`` bone (HumanEva's head point is ~30 cm above the thorax) |
+| lsho, lelb, lwri | the starts of ``lhumerus``, ``lradius``, ``lwrist`` |
+| rsho, relb, rwri | the starts of ``rhumerus``, ``rradius``, ``rwrist`` |
+| lhip, lkne, lank | the starts of ``lfemur``, ``ltibia``, ``lfoot`` |
+| rhip, rkne, rank | the starts of ``rfemur``, ``rtibia``, ``rfoot`` |
+| pelvis | on the root body: 4.9 cm behind and 1 cm above the midpoint of the hip joints |
+| thorax | on the ``thorax`` body: 3.8 cm in front of and 1.5 cm above the midpoint of the shoulders |
+| head | the end of the ``head`` bone (HumanEva's head point is ~30 cm above the thorax) |
 
-Both use the subject's own left (``l``) and right. The proportions differ a little (CMU's hip joints are
-~18 cm apart, HumanEva's ~10 cm), so the virtual views are extra *motion*, not the same skeleton.
+The pelvis and thorax offsets are where HumanEva has those points (:data:`PELVIS_BEHIND_HIPS_M`); the
+midpoints themselves would put the root 5 cm off, and every root-relative joint with it. Both skeletons use
+the subject's own left (``l``) and right (left/right checked by the walking direction agreeing with
+``(left - right) x up`` on both datasets). The proportions differ (CMU's hip joints are ~20 cm apart,
+HumanEva's ~10 cm), so the virtual views are extra *motion*, not the same skeleton.
 
 **Camera prior** (:class:`CameraPrior`, from the recovered HumanEva cameras): focal length, principal point,
 camera height and horizontal distance to the capture area are drawn uniformly within the range of the 9
@@ -36,31 +39,63 @@ from anima.perceive.cameras import Camera
 from anima.perceive.humaneva import FPS, IMAGE_SIZE, JOINTS, PELVIS
 
 CMU_JOINT_MAP = {
-    "thorax": "lowerneck",
     "lsho": "lhumerus", "lelb": "lradius", "lwri": "lwrist",
     "rsho": "rhumerus", "relb": "rradius", "rwri": "rwrist",
     "lhip": "lfemur", "lkne": "ltibia", "lank": "lfoot",
     "rhip": "rfemur", "rkne": "rtibia", "rank": "rfoot",
 }  # fmt: skip
-"""HumanEva joint -> CMU joint (bone start); pelvis and head are derived (module docstring)."""
-CACHE_FORMAT = "anima.perceive.cmu15/1"
+"""HumanEva limb joint -> CMU joint (bone start); the pelvis, thorax and head are derived (module docstring)."""
+CACHE_FORMAT = "anima.perceive.cmu15/2"  # /2: the pelvis and thorax of anchors_of
 MIN_FRAMES = 30
+
+
+PELVIS_BEHIND_HIPS_M = 0.049
+PELVIS_ABOVE_HIPS_M = 0.010
+THORAX_BEFORE_SHOULDERS_M = 0.038
+THORAX_ABOVE_SHOULDERS_M = 0.015
+"""Where HumanEva's pelvis and thorax points sit on the body: the medians over the ``Train`` frames of the
+pelvis minus the midpoint of the hips and the thorax minus the midpoint of the shoulders, along the body's
+forward (``(lhip - rhip) x up``) and up axes (``python3 experiments/perceive_joint_offsets.py``). The
+pelvis point is behind the hip line (near the sacrum) and the thorax point in front of the shoulders."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Anchor:
+    """A point fixed in a skeleton joint's frame: ``joint`` name and ``offset`` (m, joint frame)."""
+
+    joint: str
+    offset: np.ndarray
+
+
+def anchors_of(skeleton, joint_map: dict[str, str] = CMU_JOINT_MAP) -> list[Anchor]:
+    """For each HumanEva joint, the point of a CMU skeleton it is (module docstring).
+
+    ``joint_map`` maps the limb joints to bone starts. The pelvis is a point of the root body and the
+    thorax one of the ``thorax`` body, placed from the rest pose by the offsets above (a CMU skeleton's root
+    frame is x left, y up, z forward); the head is the end of the ``head`` bone."""
+    from anima.motion.rotations import quat_conj, quat_mul, quat_rotate
+
+    rest = skeleton.rest_positions()
+    mid = lambda a, b: 0.5 * (rest[skeleton.index(a)] + rest[skeleton.index(b)])  # noqa: E731
+    pelvis = mid("lfemur", "rfemur") + np.array([0.0, PELVIS_ABOVE_HIPS_M, -PELVIS_BEHIND_HIPS_M])
+    thorax = mid("lhumerus", "rhumerus") + np.array([0.0, THORAX_ABOVE_SHOULDERS_M, THORAX_BEFORE_SHOULDERS_M])
+    frame, i = np.array([1.0, 0.0, 0.0, 0.0]), skeleton.index("thorax")
+    while i >= 0:  # the thorax frame at rest, in the root frame
+        frame, i = quat_mul(skeleton.joints[i].rest_quat, frame), skeleton.joints[i].parent
+    in_thorax = quat_rotate(quat_conj(frame), thorax - rest[skeleton.index("thorax")])
+    derived = {"pelvis": Anchor(skeleton.names[0], pelvis), "thorax": Anchor("thorax", in_thorax),
+               "head": Anchor("head", skeleton.joints[skeleton.index("head")].bone_end.copy())}
+    return [derived[name] if name in derived else Anchor(joint_map[name], np.zeros(3)) for name in JOINTS]
 
 
 def cmu_to_humaneva(motion) -> np.ndarray:
     """World joints ``[T, 15, 3]`` (m, HumanEva order) of a CMU :class:`anima.motion.Motion`."""
     from anima.motion.rotations import quat_rotate
 
-    skel = motion.skeleton
     pos, rot = motion.global_transforms()
-    out = np.zeros((motion.num_frames, len(JOINTS), 3))
-    for i, name in enumerate(JOINTS):
-        if name in CMU_JOINT_MAP:
-            out[:, i] = pos[:, skel.index(CMU_JOINT_MAP[name])]
-    out[:, PELVIS] = 0.5 * (pos[:, skel.index("lfemur")] + pos[:, skel.index("rfemur")])
-    head = skel.index("head")
-    out[:, JOINTS.index("head")] = pos[:, head] + quat_rotate(rot[:, head], skel.joints[head].bone_end)
-    return out
+    skel = motion.skeleton
+    return np.stack([pos[:, skel.index(a.joint)] + quat_rotate(rot[:, skel.index(a.joint)], a.offset)
+                     for a in anchors_of(skel)], axis=1)
 
 
 def _clips_digest(clips: list[Path]) -> str:
