@@ -112,3 +112,23 @@ def test_second_difference_camera_prior_leaves_steady_motion_free(clean_sequence
     assert smooth(2, stopping) == pytest.approx((1.5 / 30.0 / 0.02) ** 2 / (t - 2), rel=1e-3)  # one kink
     with pytest.raises(Exception, match="cam_smooth_order"):
         OptimConfig(cam_smooth_order=3)
+
+
+def test_regularizer_frees_only_the_world_gauge_at_frame_zero(clean_sequence):
+    # moving the start (xy, heading) is a change of world frame and must cost nothing; the first frame's tilt and
+    # height are real errors (a free first tilt turned the heading that G-MPJPE aligns on)
+    s = clean_sequence
+    _, _, ego, local = _truth(s)
+    prob = _problem(s, local, ego)
+    cfg = OptimConfig()
+    traj = angle_form(ego)
+    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
+    trans = torch.tensor(s["cam_trans"])[None]
+
+    def reg_with(key: str, delta: float) -> float:
+        moved = traj[key].clone()
+        moved[:, 0] += delta
+        return energy(cfg, prob, dict(traj, **{key: moved}), rot6, trans)[1]["reg"]
+
+    assert reg_with("dxy", 1.0) == 0.0 and reg_with("dphi", 0.5) == 0.0
+    assert reg_with("tilt", 0.1) > 0.0 and reg_with("z", 0.1) > 0.0

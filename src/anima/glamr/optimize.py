@@ -8,7 +8,8 @@ fixed. The energy (every residual divided by a scale of its expected size, so we
     E = w_2d   mean_{visible t, j, conf >= 0.3} conf * ||Pi(C_t X_tj) - x~_tj||^2 / s_px^2
       + w_rot  mean_{visible t} ||R_c,t R_root,t - R~_t||_F^2 / s_rot^2                      (E_traj, rotation)
       + w_trans mean_{visible t} ||R_c,t tau_t + t_c,t - tau~_t||^2 / s_trans^2                (E_traj, translation)
-      + w_reg  mean_{t >= 1} sum_k ((psi_tk - psi^_tk) / s_k)^2        (E_reg; the initial xy/heading are free)
+      + w_reg  mean_t sum_k ((psi_tk - psi^_tk) / s_k)^2     (E_reg; t >= 1 for dxy and dphi: the initial xy and
+                                                                     heading are the world gauge, left free)
       + w_smooth mean_t (||D^k R_c,t||_F^2 + ||D^k c_t||^2) / s_cam^2                            (E_cam, smoothness)
       + w_roll mean_t (x-axis of camera t . world up)^2 / s_roll^2                             (E_cam, uprightness)
 
@@ -131,9 +132,10 @@ def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_r
     e_trans = _masked_mean(((root_cam - prob.est_pos) / cfg.s_trans).pow(2).sum(-1), vis)
     ref = _ego_angle_form(prob.ego)
     scales = {"dxy": cfg.s_dxy, "z": cfg.s_z, "tilt": cfg.s_tilt, "dphi": cfg.s_dphi}
-    reg_w = valid.clone()
-    reg_w[:, 0] = 0.0  # the initial xy and heading are free
-    e_reg = sum(_masked_mean(((traj[k] - ref[k]) / s).pow(2).sum(-1), reg_w) for k, s in scales.items())
+    after_first = valid.clone()
+    after_first[:, 0] = 0.0  # the initial xy and heading are the world gauge: free (height and tilt are not)
+    masks = {"dxy": after_first, "z": valid, "tilt": valid, "dphi": after_first}
+    e_reg = sum(_masked_mean(((traj[k] - ref[k]) / s).pow(2).sum(-1), masks[k]) for k, s in scales.items())
     centers = -torch.einsum("btji,btj->bti", cam_rot, cam_trans)
     change, both = _differences(cam_rot, valid, cfg.cam_smooth_order)
     change = change.pow(2).sum((-1, -2)) + _differences(centers, valid, cfg.cam_smooth_order)[0].pow(2).sum(-1)
