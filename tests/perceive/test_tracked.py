@@ -104,3 +104,17 @@ def test_a_single_frame_stands_on_the_reference(tracker, walk):
     seq = track(tracker, cmu_to_humaneva(walk)[:2], 60.0)  # 2 frames at 60 Hz: 1 at the tracker's 30 Hz
     assert seq.num_frames == 1 and seq.resets == []
     np.testing.assert_allclose(seq.sim_joints, seq.ref_joints)
+
+
+def test_smoothing_keeps_a_still_pose_and_looks_ahead_at_most_four_sigmas():
+    from anima.perceive.tracked import MAX_SMOOTHING_S, smooth
+
+    still = np.tile(np.arange(45.0).reshape(15, 3), (30, 1, 1))
+    np.testing.assert_allclose(smooth(still, 0.1, 30.0), still)
+    assert smooth(still, 0.0, 30.0) is still
+    impulse = np.zeros((60, 15, 3))
+    impulse[40] = 1.0
+    seen = np.flatnonzero(np.abs(smooth(impulse, MAX_SMOOTHING_S, 30.0)).sum((1, 2)) > 0)
+    assert seen.min() == 40 - round(4 * MAX_SMOOTHING_S * 30.0)  # 15 frames = the tracker's own 0.5 s lag
+    with pytest.raises(ValueError, match="smoothing_s"):
+        load_tracked(smoothing_s=0.5)

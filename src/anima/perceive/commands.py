@@ -84,7 +84,8 @@ def _eval_tracked(args: argparse.Namespace, kinpose, takes: list) -> int:
     from anima.perceive import models
     from anima.perceive.tracked import ROWS, evaluate_tracked, load_tracked
 
-    tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals)
+    tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals,
+                           smoothing_s=args.smoothing)
     progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     res = evaluate_tracked(kinpose.model, tracker, takes, models.cameras(), args.input, kinpose.sole_offset_m,
                            progress)
@@ -161,7 +162,7 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
     from anima.perceive.tracked import load_tracked, sequence_rows, track
     from anima.render import write_video
 
-    tracker = load_tracked(args.tracker)
+    tracker = load_tracked(args.tracker, smoothing_s=args.smoothing)
     seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem)
     if args.out_npz:
         write_poses(args.out_npz, seq.sim_joints, tracker.fps)
@@ -174,6 +175,14 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
         out.update({k: v for k, (v, _) in rows["tracked"].items()})
         out["rows"] = {row: {k: v for k, (v, _) in metrics.items()} for row, metrics in rows.items()}
     return out
+
+
+def _add_smoothing_flag(parser: argparse.ArgumentParser) -> None:
+    from anima.perceive.config import TRACKED_SMOOTHING_S
+
+    parser.add_argument("--smoothing", type=float, default=TRACKED_SMOOTHING_S,
+                        help="--model tracked: Gaussian sigma (s) on the estimate before IK (default: the one "
+                             "picked on the validation carve)")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -213,6 +222,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--angle-residuals", action=argparse.BooleanOptionalAction, default=True,
                    help="--model tracked: the tracker's residual target angles (--no-angle-residuals: PD to the "
                         "reference)")
+    _add_smoothing_flag(p)
     p.add_argument("--verbose", action="store_true", help="one progress line per sequence on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
@@ -227,6 +237,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", choices=MODELS, default="kinematic",
                    help="tracked: the simulated humanoid (30 Hz) beside the kinematic estimate")
     p.add_argument("--tracker", default="tracker", help="--model tracked: the tracker (shipped name, run, checkpoint)")
+    _add_smoothing_flag(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (with gt_3d: the metrics of eval)")
     p.set_defaults(func=_run)
 

@@ -1,7 +1,8 @@
 """``--model tracked`` ("KinPose + universal tracker"): the kinematic estimate, tracked by a simulated humanoid.
 
 Per sequence: KinPose's world joints (:func:`anima.perceive.lifter.estimate_world`) are resampled to the
-tracker's 30 Hz policy rate, turned into a ``cmu08`` motion by inverse kinematics
+tracker's 30 Hz policy rate, optionally low-passed (:func:`smooth`, its width picked on the validation
+carve), turned into a ``cmu08`` motion by inverse kinematics
 (:func:`anima.perceive.ik.joints_to_motion`), and followed from the first to the last frame by the shipped
 universal tracker (:func:`anima.track.follow.follow_motion`: mean action, 15 PD substeps of a 450 Hz
 simulation per frame, implicit residual forces on the root, the humanoid put back onto the reference at
@@ -38,6 +39,20 @@ from anima.perceive.run import resample
 
 TRACKER = "tracker"
 FOOT_BODIES = ("lfoot", "rfoot")
+SMOOTHING_TRUNCATE = 4.0  # the Gaussian reaches this many sigmas into the future
+MAX_SMOOTHING_S = 0.125
+"""The largest smoothing sigma whose window (4 sigma ahead) stays within the tracker's own 0.5 s lag."""
+
+
+def smooth(joints: np.ndarray, sigma_s: float, fps: float) -> np.ndarray:
+    """``joints [T, 15, 3]`` low-passed in time by a Gaussian of ``sigma_s`` seconds (``0``: unchanged),
+    truncated at :data:`SMOOTHING_TRUNCATE` sigmas, edges repeated: a look-ahead of at most
+    ``4 sigma`` (0.5 s at :data:`MAX_SMOOTHING_S`), which the tracker's 0.5 s lag already covers."""
+    if sigma_s <= 0:
+        return joints
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(joints, sigma_s * fps, axis=0, mode="nearest", truncate=SMOOTHING_TRUNCATE)
 
 
 @dataclasses.dataclass
@@ -50,15 +65,20 @@ class Tracker:
     model: mujoco.MjModel  # the humanoid alone, for its foot geoms
     residual: bool = True
     angle_residuals: bool = True
+    smoothing_s: float = 0.0
 
     @property
     def fps(self) -> float:
         return float(self.env_cfg.policy_hz)
 
 
-def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True) -> Tracker:
+def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True,
+                 smoothing_s: float = 0.0) -> Tracker:
     """The tracker ``run`` (a shipped name, run folder or checkpoint) on its ``cmu08`` humanoid.
-    ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference."""
+    ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference;
+    ``smoothing_s``: the estimate's smoothing (:func:`smooth`)."""
+    if not 0.0 <= smoothing_s <= MAX_SMOOTHING_S:
+        raise ValueError(f"smoothing_s must lie in [0, {MAX_SMOOTHING_S}] s, got {smoothing_s}")
     from anima.humanoid import HumanoidConfig, build_humanoid, load_preset
     from anima.track.runs import load_tracker
 
@@ -66,7 +86,7 @@ def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: boo
     env_cfg = cfg.env_config()
     skeleton = load_preset(env_cfg.humanoid)
     model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
-    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals)
+    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s)
 
 
 @dataclasses.dataclass
@@ -118,7 +138,7 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
 
     kinematic, _ = resample(np.asarray(joints, np.float64), fps, tracker.fps)
     start = time.process_time()
-    motion = joints_to_motion(kinematic, tracker.fps, tracker.ik, name=name)
+    motion = joints_to_motion(smooth(kinematic, tracker.smoothing_s, tracker.fps), tracker.fps, tracker.ik, name=name)
     ik_s = time.process_time() - start
     start = time.process_time()
     if motion.num_frames < 2:
@@ -232,7 +252,8 @@ def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, vari
             "resets_per_minute": resets / (frames / tracker.fps / 60.0), "residual_force_n": force / frames,
             "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s),
             "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
-            "residual": tracker.residual, "angle_residuals": tracker.angle_residuals}
+            "residual": tracker.residual, "angle_residuals": tracker.angle_residuals,
+            "smoothing_s": tracker.smoothing_s}
 
 
 INPUT_CAMERA = "input"
