@@ -1,6 +1,7 @@
 """Policy steps/s of the imitation env against the raw ``mj_step`` bound of the same model, side by side.
 
-Usage: ``python benchmarks/env_throughput.py [--envs 32] [--steps 100] [--rounds 7] [--rfc implicit]``.
+Usage: ``python benchmarks/env_throughput.py [--envs 32] [--steps 100] [--rounds 7] [--rfc implicit]
+[--clock wall|cpu]``.
 
 Each round first runs the env: ``--envs`` worlds batched in one process (as each rollout worker does in
 training, 1 thread), ``--steps`` policy steps with small random actions, finished worlds reset as the
@@ -11,12 +12,17 @@ timed (the state copies that set up each call are not). Rounds alternate env and
 other processes hits both alike; the medians are printed. The last line is ``ratio: R`` = env rate / raw
 bound (1.0 = the env costs nothing beyond physics). A second ratio compares against ``mujoco.batch`` stepping
 the same states with no env around it (the backend's own floor).
+
+``--clock cpu`` times with this process's CPU time instead of wall time: on a machine shared with other
+jobs, the share of a core each round gets changes from second to second, and the CPU time of the process
+does not count the time it waited (cache and memory contention still count).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -24,8 +30,11 @@ import numpy as np
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import BatchPhysics
 
+Clock = Callable[[], float]
+CLOCKS: dict[str, Clock] = {"wall": time.perf_counter, "cpu": time.process_time}
 
-def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator) -> tuple[float, dict[str, np.ndarray]]:
+def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
+              clock: Clock = time.perf_counter) -> tuple[float, dict[str, np.ndarray]]:
     """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...]."""
     phys = env.physics
     record = {name: [] for name in ("qpos", "qvel", "ctrl", "qfrc_applied")}
@@ -34,19 +43,20 @@ def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator) -> tup
     for a in actions:
         for name in ("qpos", "qvel"):  # untimed: the bound replays the states the env really visits
             record[name].append(getattr(phys, name).copy())
-        t0 = time.perf_counter()
+        t0 = clock()
         _, _, term, trunc, _ = env.step_batch(a)
-        t1 = time.perf_counter()
+        t1 = clock()
         for name in ("ctrl", "qfrc_applied"):  # the inputs this step applied
             record[name].append(getattr(phys, name).copy())
-        t2 = time.perf_counter()
+        t2 = clock()
         for i in np.flatnonzero(term | trunc):
             env.reset_one(i)
-        elapsed += (t1 - t0) + (time.perf_counter() - t2)
+        elapsed += (t1 - t0) + (clock() - t2)
     return steps * env.num_envs / elapsed, {name: np.array(v) for name, v in record.items()}
 
 
-def raw_round(model: mujoco.MjModel, states: dict[str, np.ndarray], substeps: int, datas: list) -> float:
+def raw_round(model: mujoco.MjModel, states: dict[str, np.ndarray], substeps: int, datas: list,
+              clock: Clock = time.perf_counter) -> float:
     """Policy steps/s of round-robin ``mj_step`` over N MjData replaying the recorded states."""
     elapsed = 0.0
     steps, n = states["qpos"].shape[:2]
@@ -54,25 +64,27 @@ def raw_round(model: mujoco.MjModel, states: dict[str, np.ndarray], substeps: in
         for i, d in enumerate(datas):
             d.qpos[:], d.qvel[:] = states["qpos"][k, i], states["qvel"][k, i]
             d.ctrl[:], d.qfrc_applied[:] = states["ctrl"][k, i], states["qfrc_applied"][k, i]
-            t0 = time.perf_counter()
+            t0 = clock()
             mujoco.mj_step(model, d, nstep=substeps)
-            elapsed += time.perf_counter() - t0
+            elapsed += clock() - t0
     return steps * n / elapsed
 
 
-def batch_round(physics: BatchPhysics, states: dict[str, np.ndarray], substeps: int) -> float:
+def batch_round(physics: BatchPhysics, states: dict[str, np.ndarray], substeps: int,
+                clock: Clock = time.perf_counter) -> float:
     """Policy steps/s of ``mujoco.batch`` alone (one call per step) on the same recorded states."""
     elapsed = 0.0
     for k in range(states["qpos"].shape[0]):
         for name in ("qpos", "qvel", "ctrl", "qfrc_applied"):
             getattr(physics, name)[:] = states[name][k]
-        t0 = time.perf_counter()
+        t0 = clock()
         physics.step(substeps)
-        elapsed += time.perf_counter() - t0
+        elapsed += clock() - t0
     return states["qpos"].shape[0] * physics.num_worlds / elapsed
 
 
-def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int) -> tuple[float, ...]:
+def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int,
+            clock: Clock = time.perf_counter) -> tuple[float, ...]:
     """Medians over alternating rounds: env rate, raw bound, ``mujoco.batch`` alone, and the median of the
     per-round env / raw ratios."""
     datas = [mujoco.MjData(env.model) for _ in range(env.num_envs)]
@@ -80,10 +92,10 @@ def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int
     env_round(env, 20, rng)  # warm-up
     env_rates, raw_rates, batch_rates = [], [], []
     for _ in range(rounds):
-        rate, states = env_round(env, steps, rng)
+        rate, states = env_round(env, steps, rng, clock)
         env_rates.append(rate)
-        raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas))
-        batch_rates.append(batch_round(backend, states, env.cfg.substeps))
+        raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas, clock))
+        batch_rates.append(batch_round(backend, states, env.cfg.substeps, clock))
     ratio = float(np.median(np.array(env_rates) / np.array(raw_rates)))
     return (*(float(np.median(x)) for x in (env_rates, raw_rates, batch_rates)), ratio)
 
@@ -94,11 +106,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100, help="policy steps per round")
     ap.add_argument("--rounds", type=int, default=7, help="alternating env/raw measurements")
     ap.add_argument("--rfc", default="implicit")
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="wall", help="wall time, or this process's CPU time")
     args = ap.parse_args()
     env = ImitationVecEnv(ImitationConfig(rfc=args.rfc), args.envs)
-    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs), args.rounds, args.steps)
+    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs), args.rounds, args.steps, CLOCKS[args.clock])
     print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {env.cfg.substeps} substeps of "
-          f"dt {env.model.opt.timestep:.5f}, {args.envs} worlds, rfc={args.rfc}", flush=True)
+          f"dt {env.model.opt.timestep:.5f}, {args.envs} worlds, rfc={args.rfc}, {args.clock} clock", flush=True)
     print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
     print(f"mujoco.batch alone (same states): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
