@@ -89,6 +89,34 @@ DEFAULT_SKELETON = str(MOCAP_ASSETS / "08.asf")
 
 
 @dataclass(frozen=True)
+class SimState:
+    """What the features of worlds ``rows`` need of their simulated root, computed once per step: state
+    rows, heading (yaw), the cosine and sine that turn world vectors into the heading frame, the tilt (root
+    orientation without heading) and the root linear velocity in the heading frame."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    heading: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+    tilt: np.ndarray
+    lin_vel: np.ndarray
+
+    @classmethod
+    def of(cls, physics, rows: np.ndarray | slice) -> SimState:
+        qpos, qvel = physics.qpos[rows], physics.qvel[rows]
+        heading = frames.yaw(qpos[:, 3:7])
+        cos, sin = np.cos(-heading), np.sin(-heading)
+        return cls(qpos, qvel, heading, cos, sin, frames.dehead(qpos[:, 3:7], heading),
+                   frames.turn(qvel[:, :3], cos, sin))
+
+    def features(self) -> list[np.ndarray]:
+        """The simulated state both observations start with: root height and tilt, hinge angles, root
+        linear (heading frame) and angular velocity, hinge velocities."""
+        return [self.qpos[:, 2:3], self.tilt, self.qpos[:, 7:], self.lin_vel, self.qvel[:, 3:]]
+
+
+@dataclass(frozen=True)
 class ImitationConfig:
     clip: str = option(DEFAULT_CLIP, "motion clip (ASF/AMC, BVH, DeepMimic)")
     skeleton: str = option("", "skeleton file for an AMC clip (default: found next to it, else subject 08)")
@@ -158,6 +186,12 @@ class ImitationConfig:
         return round(self.sim_hz / self.policy_hz)
 
 
+def norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norms over the last axis; the arithmetic of ``np.linalg.norm(v, axis=-1)``, bit for bit,
+    without its argument handling."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
+
+
 class ImitationVecEnv:
     """N imitation envs sharing one model; the batched-env protocol of :class:`anima.rl.rollout.BatchedEnvFn`.
 
@@ -187,10 +221,16 @@ class ImitationVecEnv:
         self.fall_joints = np.flatnonzero(~self.is_foot)  # bodies whose floor contact may be a fall
         self.model = self._with_fall_sensors(self.humanoid, self.fall_joints)
         self.body_ids = self.humanoid.body_ids
+        # the skeleton's bodies in a [N, nbody, ...] array: a slice (a view, no copy) when their ids follow
+        # one another, as the builder makes them
+        consecutive = np.array_equal(self.body_ids, np.arange(self.body_ids[0], self.body_ids[0] + len(names)))
+        self.bodies = slice(int(self.body_ids[0]), int(self.body_ids[-1]) + 1) if consecutive else self.body_ids
         self.parent_index = skeleton.parents
         self.ee_index = np.array([i for i, n in enumerate(names) if END_EFFECTOR_PATTERN.search(n)])
         self.ref = build_reference(motions, self.model, self.body_ids, self.parent_index, self.ee_index,
                                    cfg.policy_hz, cfg.ground_clearance)
+        self._phase = self._phase_table() if cfg.phase_obs else None
+        self._sink_height = self.ref.clip_min_root - cfg.fall_height  # [C]
         self.tracking = cfg.observation == "tracking"
         self.future = np.asarray(cfg.future_frames, dtype=np.int64)
         self.segment_clip, self.segment_first, self.segment_last = self._segments()
@@ -233,6 +273,15 @@ class ImitationVecEnv:
                             objtype=mujoco.mjtObj.mjOBJ_BODY, objname=body, reftype=mujoco.mjtObj.mjOBJ_GEOM,
                             refname=FLOOR_NAME, intprm=[1, 0, 1])
         return spec.compile()
+
+    def _phase_table(self) -> np.ndarray:
+        """(sin, cos) of the clip phase of every reference row [F, 2]: a function of the row alone, so
+        computed once rather than every step."""
+        ref = self.ref
+        rows = np.arange(len(ref.qpos))
+        clip = np.repeat(np.arange(ref.num_clips), ref.clip_frames)
+        phase = 2 * np.pi * (ref.local_frame(rows, clip) / np.maximum(ref.clip_frames[clip] - 1, 1))
+        return np.stack([np.sin(phase), np.cos(phase)], axis=1)
 
     def _explicit_bodies(self, names: list[str]) -> np.ndarray:
         if self.cfg.rfc != "explicit":
@@ -304,11 +353,11 @@ class ImitationVecEnv:
         self.physics.set_state(np.array([i]), qpos, qvel)
 
     def step_batch(self, actions: np.ndarray):
-        cfg, phys = self.cfg, self.physics
+        cfg, phys, ref = self.cfg, self.physics, self.ref
         actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        f_next, _ = self.ref.index(self.t + 1, self.clip)
+        f, shift = ref.index(self.t + 1, self.clip)  # the reference frame this step moves to
         target = actions[:, : self.num_hinges]
-        self._target = target + self.ref.qpos[f_next, 7:] if cfg.residual_action else target
+        self._target = target + ref.qpos[f, 7:] if cfg.residual_action else target
         self._residual = actions[:, self.num_hinges:]
         if not cfg.stable_pd:
             phys.ctrl[:] = self._target
@@ -320,13 +369,15 @@ class ImitationVecEnv:
         unstable = phys.step(cfg.substeps)
         self.t += 1
         with np.errstate(invalid="ignore", over="ignore"):
-            reward, info = self._reward()
-            obs = self._observation()
-            fallen = self._fallen() if cfg.contact_termination else np.zeros(self.num_envs, bool)
-        sunk = phys.qpos[:, 2] < self.ref.clip_min_root[self.clip] - cfg.fall_height
-        clip_end = (self.t >= self.horizon()) & ~self.ref.clip_cyclic[self.clip]
+            sim = SimState.of(phys, slice(None))
+            reward, info = self._reward(sim, f, shift)
+            obs = self._observation(slice(None), sim)
+            fallen = self._fallen(f) if cfg.contact_termination else np.zeros(self.num_envs, bool)
+        sunk = phys.qpos[:, 2] < self._sink_height[self.clip]
+        at_horizon = self.t >= self.horizon()
+        clip_end = at_horizon & ~ref.clip_cyclic[self.clip]
         terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
-        truncated = ~terminated & (self.t >= self.horizon())
+        truncated = ~terminated & at_horizon
         if unstable.any():
             obs[unstable], reward[unstable] = 0.0, 0.0
         info["sim_unstable"] = unstable.astype(float)
@@ -343,7 +394,7 @@ class ImitationVecEnv:
         quat = phys.xquat[:, self.explicit_ids]
         point = phys.xpos[:, self.explicit_ids] + frames.rotate(quat, action[..., :3] * cfg.contact_point_scale)
         force = frames.rotate(quat, action[..., 3:] * cfg.residual_force_scale)
-        torque = np.cross(point - phys.xipos[:, self.explicit_ids], force)
+        torque = frames.cross(point - phys.xipos[:, self.explicit_ids], force)
         return np.concatenate([force, torque], axis=-1)
 
     def _stable_pd_substep(self, i: int, data: mujoco.MjData) -> None:
@@ -352,80 +403,72 @@ class ImitationVecEnv:
         data.qfrc_applied[:] = self.physics.qfrc_applied[i]
         data.qfrc_applied[6:] += stable_pd_torque(self.model, data, self._target[i], h.kp, h.kd, h.torque_limit)
 
-    def _fallen(self) -> np.ndarray:
-        """A non-foot body on the floor where the reference holds that bone clear of it."""
+    def _fallen(self, f: np.ndarray | None = None) -> np.ndarray:
+        """A non-foot body on the floor where the reference (rows ``f``, by default those of the current
+        frames) holds that bone clear of it."""
+        f = self.ref.index(self.t, self.clip)[0] if f is None else f
         touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
-        f, _ = self.ref.index(self.t, self.clip)
         clear = self.ref.bone_low[f][:, self.fall_joints] > self.cfg.contact_allowance
-        return np.any(touching & clear, axis=1)
+        return (touching & clear).any(axis=1)
 
     # -- features ---------------------------------------------------------------------------------------
     def observe(self) -> np.ndarray:
         """Observations [N, obs_dim] of the current states."""
         return self._observation()
 
-    def _observation(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+    def _observation(self, rows: np.ndarray | slice = slice(None), sim: SimState | None = None) -> np.ndarray:
+        sim = SimState.of(self.physics, rows) if sim is None else sim
         if self.tracking:
-            return self._tracking_observation(rows)
-        ref, phys = self.ref, self.physics
-        qpos, qvel = phys.qpos[rows], phys.qvel[rows]
-        heading = frames.yaw(qpos[:, 3:7])
+            return self._tracking_observation(rows, sim)
+        ref = self.ref
         f_next, shift = ref.index(self.t[rows] + 1, self.clip[rows])
-        rq, rv = ref.qpos[f_next], ref.qvel[f_next]
-        dheading = ref.heading[f_next] - heading
+        rq = ref.qpos[f_next]
+        dheading = ref.heading[f_next] - sim.heading
         parts = [
-            qpos[:, 2:3], frames.dehead(qpos[:, 3:7]), qpos[:, 7:],
-            frames.to_heading(qvel[:, :3], heading), qvel[:, 3:6], qvel[:, 6:],
-            rq[:, 7:] - qpos[:, 7:], rq[:, 2:3], ref.root_tilt[f_next],
-            frames.to_heading(rq[:, :3] + shift - qpos[:, :3], heading),
-            ref.root_lin_vel[f_next], rv[:, 3:6], np.sin(dheading)[:, None], np.cos(dheading)[:, None],
+            *sim.features(),
+            rq[:, 7:] - sim.qpos[:, 7:], rq[:, 2:3], ref.root_tilt[f_next],
+            frames.turn(rq[:, :3] + shift - sim.qpos[:, :3], sim.cos, sim.sin),
+            ref.root_lin_vel[f_next], ref.qvel[f_next, 3:6], np.sin(dheading)[:, None], np.cos(dheading)[:, None],
         ]
         if self.cfg.phase_obs:
-            clip = self.clip[rows]
-            phase = 2 * np.pi * (ref.local_frame(f_next, clip) / np.maximum(ref.clip_frames[clip] - 1, 1))
-            parts += [np.sin(phase)[:, None], np.cos(phase)[:, None]]
+            parts.append(self._phase[f_next])
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
-    def _tracking_observation(self, rows: np.ndarray | slice) -> np.ndarray:
+    def _tracking_observation(self, rows: np.ndarray | slice, sim: SimState) -> np.ndarray:
         """Simulated state and offsets to the next reference frames ``future_frames``, heading frame."""
         ref, phys = self.ref, self.physics
-        qpos, qvel = phys.qpos[rows], phys.qvel[rows]
-        n = len(qpos)
-        heading = frames.yaw(qpos[:, 3:7])
-        pos, quat = phys.xpos[rows][:, self.body_ids], phys.xquat[rows][:, self.body_ids]
-        vel = body_velocities(phys, self.body_ids, int(self.body_ids[0]))[rows]
+        n = len(sim.qpos)
+        pos, quat = phys.xpos[rows][:, self.bodies], phys.xquat[rows][:, self.bodies]
+        vel = body_velocities(phys, self.bodies, int(self.body_ids[0]), rows)
         f, shift = ref.index(self.t[rows][:, None] + self.future, self.clip[rows][:, None])  # [n, K]
-        to_heading = heading[:, None, None]
-        offset_pos = frames.to_heading(ref.body_pos[f] + shift[:, :, None] - pos[:, None], to_heading)
-        offset_rot = frames.mul(frames.conj(quat[:, None]), ref.body_quat[f])
+        cos, sin = sim.cos[:, None, None], sim.sin[:, None, None]
+        offset_pos = frames.turn(ref.body_pos[f] + shift[:, :, None] - pos[:, None], cos, sin)
+        offset_rot = frames.conj_mul(quat[:, None], ref.body_quat[f])
         offset_rot *= np.where(offset_rot[..., :1] < 0, -1.0, 1.0)
-        offset_vel = frames.to_heading(ref.body_vel[f] - vel[:, None], to_heading)
+        offset_vel = frames.turn(ref.body_vel[f] - vel[:, None], cos, sin)
         parts = [
-            qpos[:, 2:3], frames.dehead(qpos[:, 3:7]), qpos[:, 7:],
-            frames.to_heading(qvel[:, :3], heading), qvel[:, 3:6], qvel[:, 6:],
-            frames.to_heading(pos[:, 1:] - pos[:, :1], heading[:, None]).reshape(n, -1),
-            frames.to_heading(vel, heading[:, None]).reshape(n, -1),
+            *sim.features(),
+            frames.turn(pos[:, 1:] - pos[:, :1], cos[:, 0], sin[:, 0]).reshape(n, -1),
+            frames.turn(vel, cos[:, 0], sin[:, 0]).reshape(n, -1),
             np.concatenate([offset_pos, offset_rot, offset_vel], axis=-1).reshape(n, -1),
         ]
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
-    def _reward(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def _reward(self, sim: SimState, f: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reward and info of every world at reference rows ``f`` (root offsets ``shift``)."""
         ref, k, phys = self.ref, self.cfg.reward, self.physics
-        f, shift = ref.index(self.t, self.clip)
-        qpos, qvel = phys.qpos, phys.qvel
-        pos, quat = phys.xpos[:, self.body_ids], phys.xquat[:, self.body_ids]
+        qpos, qvel = sim.qpos, sim.qvel
+        pos, quat = phys.xpos[:, self.bodies], phys.xquat[:, self.bodies]
         rq, rv = ref.qpos[f], ref.qvel[f]
-        heading = frames.yaw(qpos[:, 3:7])
         local = frames.local_quats(quat, self.parent_index)
-        ee = frames.to_heading(pos[:, self.ee_index] - pos[:, :1], heading[:, None])
+        ee = frames.turn(pos[:, self.ee_index] - pos[:, :1], sim.cos[:, None], sim.sin[:, None])
         terms = {
             "pose": pose_reward(frames.angle_between(local, ref.local_quat[f]), self.body_pose_weight, k.k_pose),
             "ee": end_effector_reward(ee - ref.ee_local[f], k.k_ee),
-            "root_pose": root_pose_reward(qpos[:, 2] - rq[:, 2],
-                                          frames.angle_between(frames.dehead(qpos[:, 3:7]), ref.root_tilt[f]),
+            "root_pose": root_pose_reward(qpos[:, 2] - rq[:, 2], frames.angle_between(sim.tilt, ref.root_tilt[f]),
                                           k.k_root_height, k.k_root_quat),
-            "root_vel": root_velocity_reward(frames.to_heading(qvel[:, :3], heading) - ref.root_lin_vel[f],
-                                             qvel[:, 3:6] - rv[:, 3:6], k.k_root_lin, k.k_root_ang),
+            "root_vel": root_velocity_reward(sim.lin_vel - ref.root_lin_vel[f], qvel[:, 3:6] - rv[:, 3:6],
+                                             k.k_root_lin, k.k_root_ang),
             "root_pos": root_position_reward(qpos[:, :3] - (rq[:, :3] + shift), k.k_root_pos),
         }
         if self.weights["vel"] > 0:
@@ -440,8 +483,7 @@ class ImitationVecEnv:
         reward = combine(terms, self.weights)
         info = {f"reward/{name}": value for name, value in terms.items()}
         info["reward/imitation"] = combine({n: terms[n] for n in IMITATION_TERMS if n in terms}, self.weights)
-        err = pos - (ref.body_pos[f] + shift[:, None])
-        info["joint_error"] = np.mean(np.sqrt(np.sum(err * err, axis=-1)), axis=-1)
+        info["joint_error"] = norm(pos - (ref.body_pos[f] + shift[:, None])).mean(-1)
         info.update(self._residual_magnitudes())
         return reward, info
 
@@ -452,14 +494,13 @@ class ImitationVecEnv:
         if self.cfg.rfc == "none":
             return {"residual_force": np.zeros(n), "residual_torque": np.zeros(n)}
         if self.cfg.rfc == "implicit":
-            return {"residual_force": np.linalg.norm(self._residual[:, :3], axis=-1) * scale,
-                    "residual_torque": np.linalg.norm(self._residual[:, 3:6], axis=-1) * scale}
+            return {"residual_force": norm(self._residual[:, :3]) * scale,
+                    "residual_torque": norm(self._residual[:, 3:6]) * scale}
         phys = self.physics
         wrench = phys.xfrc_applied[:, self.explicit_ids]
         lever = phys.xipos[:, self.explicit_ids] - phys.xpos[:, self.body_ids[0]][:, None]
-        about_root = wrench[..., 3:] + np.cross(lever, wrench[..., :3])
-        return {"residual_force": np.linalg.norm(wrench[..., :3], axis=-1).sum(-1),
-                "residual_torque": np.linalg.norm(about_root, axis=-1).sum(-1)}
+        about_root = wrench[..., 3:] + frames.cross(lever, wrench[..., :3])
+        return {"residual_force": norm(wrench[..., :3]).sum(-1), "residual_torque": norm(about_root).sum(-1)}
 
     def body_positions(self, i: int = 0) -> np.ndarray:
         return self.physics.xpos[i, self.body_ids].copy()

@@ -9,7 +9,10 @@ backend (MuJoCo Warp) can implement the same attributes on device arrays.
 
 :class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
 (qpos, qvel, warmstart, inputs) in rows and steps all of them in C with one Python call, bit-identical to a
-loop over one ``MjData`` per world. :class:`LoopPhysics` is the same interface over one ``MjData`` per
+loop over one ``MjData`` per world. The batch is persistent (one ``MjData`` per world), so the position and
+velocity stages that make the derived arrays current after a step or a reset are not computed twice: the
+next step continues from them (``mj_step2``) instead of recomputing them, and observing the new state
+costs no physics beyond ``mj_step`` itself. :class:`LoopPhysics` is the same interface over one ``MjData`` per
 world with a Python hook before every substep, for controllers that must run per substep (stable PD).
 
 Blow-ups: MuJoCo resets a world whose positions, velocities or accelerations become bad and raises a
@@ -25,6 +28,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from anima.sim import frames
+
 WARNING_COUNT = 1  # mjWarningStat columns: (lastinfo, number)
 BAD_STATE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                        mujoco.mjtWarning.mjWARN_BADQACC)]
@@ -39,24 +44,28 @@ def runaway(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         return ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > MAX_SPEED)
 
 
-def body_velocities(physics, body_ids: np.ndarray, root_id: int) -> np.ndarray:
-    """World linear velocities [N, B, 3] of the origins of ``body_ids`` (one kinematic tree whose root
-    body is ``root_id``) from ``cvel``, the spatial velocity (angular, linear) about the tree's center of
-    mass: v(p) = v_com + w x (p - com). Needs a backend built with ``velocities=True``."""
-    cvel = physics.cvel[:, body_ids]
-    lever = physics.xpos[:, body_ids] - physics.subtree_com[:, root_id][:, None]
-    return cvel[..., 3:] + np.cross(cvel[..., :3], lever)
+def body_velocities(physics, body_ids: np.ndarray | slice, root_id: int,
+                    rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+    """World linear velocities [N, B, 3] of the origins of ``body_ids`` (ids or a slice of them; one
+    kinematic tree whose root body is ``root_id``) in worlds ``rows``, from ``cvel``, the spatial velocity
+    (angular, linear) about the tree's center of mass: v(p) = v_com + w x (p - com). Needs a backend built
+    with ``velocities=True``."""
+    cvel = physics.cvel[rows][:, body_ids]
+    lever = physics.xpos[rows][:, body_ids] - physics.subtree_com[rows][:, root_id][:, None]
+    return cvel[..., 3:] + frames.cross(cvel[..., :3], lever)
 
 
 class BatchPhysics:
-    """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker).
-    ``velocities``: also make the velocity stage (``cvel``) current after every step and reset."""
+    """N worlds of ``model`` stepped by a persistent ``mujoco.batch`` on ``nthread`` threads (1 per rollout
+    worker). The velocity stage (``cvel``) is always current: it is the first half of the next step, so it
+    costs nothing here; ``velocities`` is taken for the interface the other backends share."""
 
-    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = False):
+    stage = mujoco.mjtStage.mjSTAGE_VEL
+
+    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = True):
         self.model = model
         self.num_worlds = num_worlds
-        self.stage = mujoco.mjtStage.mjSTAGE_VEL if velocities else mujoco.mjtStage.mjSTAGE_POS
-        self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread)
+        self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread, persistent=True)
         for name in STATE_FIELDS + DERIVED_FIELDS:
             setattr(self, name, self.batch.bind(name))
         self.batch.reset(stage=self.stage)

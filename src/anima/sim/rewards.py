@@ -59,16 +59,16 @@ class RewardConfig:
 # Every term broadcasts over leading (batch) dimensions and returns an array of rewards in (0, 1].
 def pose_reward(angle_err: np.ndarray, body_weight: np.ndarray, k: float) -> np.ndarray:
     """``angle_err`` [..., B] rotation angles (rad) of the local body rotations."""
-    return np.exp(-k * np.sum((body_weight * angle_err) ** 2, axis=-1))
+    return np.exp(-k * np.add.reduce((body_weight * angle_err) ** 2, axis=-1))
 
 
 def velocity_reward(qvel_err: np.ndarray, k: float) -> np.ndarray:
-    return np.exp(-k * np.sum(qvel_err * qvel_err, axis=-1))
+    return np.exp(-k * np.add.reduce(qvel_err * qvel_err, axis=-1))
 
 
 def end_effector_reward(ee_err: np.ndarray, k: float) -> np.ndarray:
     """``ee_err`` [..., E, 3] position errors (m)."""
-    return np.exp(-k * np.sum(ee_err * ee_err, axis=(-2, -1)))
+    return np.exp(-k * np.add.reduce(ee_err * ee_err, axis=(-2, -1)))
 
 
 def root_pose_reward(height_err: np.ndarray, tilt_angle_err: np.ndarray, k_height: float,
@@ -78,22 +78,29 @@ def root_pose_reward(height_err: np.ndarray, tilt_angle_err: np.ndarray, k_heigh
 
 def root_position_reward(pos_err: np.ndarray, k: float) -> np.ndarray:
     """``pos_err`` [..., 3] global root position error (m)."""
-    return np.exp(-k * np.sum(pos_err * pos_err, axis=-1))
+    return np.exp(-k * np.add.reduce(pos_err * pos_err, axis=-1))
 
 
 def root_velocity_reward(lin_err: np.ndarray, ang_err: np.ndarray, k_lin: float, k_ang: float) -> np.ndarray:
-    return np.exp(-k_lin * np.sum(lin_err * lin_err, axis=-1) - k_ang * np.sum(ang_err * ang_err, axis=-1))
+    lin, ang = np.add.reduce(lin_err * lin_err, axis=-1), np.add.reduce(ang_err * ang_err, axis=-1)
+    return np.exp(-k_lin * lin - k_ang * ang)
 
 
 def residual_reward(residual_action: np.ndarray, k: float) -> np.ndarray:
-    return np.exp(-k * np.sum(residual_action * residual_action, axis=-1))
+    return np.exp(-k * np.add.reduce(residual_action * residual_action, axis=-1))
 
 
 def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
-    """Weighted mean of the terms with positive weight."""
+    """Weighted mean of the terms with positive weight, summed in the order of ``terms`` (an accumulation
+    over the stacked terms: the same additions as a loop over them, in three array operations)."""
     used = [name for name in terms if weights.get(name, 0.0) > 0]
+    if not used:
+        return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
     total = sum(weights[name] for name in used)
-    return sum(weights[name] * terms[name] for name in used) / max(total, 1e-12)
+    stacked = np.array([terms[name] for name in used])
+    scale = np.array([weights[name] for name in used], dtype=np.result_type(stacked, 1.0))
+    scale = scale.reshape(-1, *(1,) * (stacked.ndim - 1))
+    return np.add.accumulate(stacked * scale, axis=0)[-1] / max(total, 1e-12)
 
 
 IMITATION_TERMS = ("pose", "vel", "ee", "root_pose", "root_vel", "root_pos")
