@@ -16,6 +16,7 @@ from anima.glamr.infill import (
     gaussian_kl_between,
     last_pose_infill,
     linear_infill,
+    linear_window,
     random_window_mask,
     sliding_infill,
     time_encoding,
@@ -108,3 +109,27 @@ def test_kl_between_gaussians():
     torch.testing.assert_close(gaussian_kl_between(mu, logvar, mu, logvar), torch.zeros(3))
     one = gaussian_kl_between(torch.tensor([[1.0]]), torch.zeros(1, 1), torch.zeros(1, 1), torch.zeros(1, 1))
     assert one.item() == pytest.approx(0.5)  # KL(N(1, 1) || N(0, 1)) = 1/2
+
+
+def test_linear_window_matches_linear_infill_and_ignores_hidden_values():
+    rng = np.random.default_rng(3)
+    poses = rng.normal(size=(4, 50, 3)).astype(np.float32)
+    vis = rng.random((4, 50)) < 0.3
+    vis[3] = False  # no visible frame: zeros (the mean pose)
+    out = linear_window(torch.from_numpy(poses), torch.from_numpy(vis)).numpy()
+    for b in range(3):
+        np.testing.assert_allclose(out[b], linear_infill(poses[b], vis[b]), atol=1e-5)
+    np.testing.assert_array_equal(out[3], 0.0)
+    poses[~vis] = 1e3
+    np.testing.assert_allclose(linear_window(torch.from_numpy(poses), torch.from_numpy(vis)).numpy(), out, atol=1e-4)
+
+
+def test_residual_cvae_with_a_zero_head_is_linear_interpolation():
+    torch.manual_seed(0)
+    net = InfillerCVAE(InfillerArch(pose_dim=5, d_model=16, heads=2, ff=32, nz=4, residual=True)).eval()
+    torch.nn.init.zeros_(net.out[-1].weight)
+    torch.nn.init.zeros_(net.out[-1].bias)
+    poses = torch.randn(2, 50, 5)
+    visible = torch.ones(2, 50, dtype=torch.bool)
+    visible[:, 15:35] = False
+    torch.testing.assert_close(net.sample(poses, visible, mean=True), linear_window(poses, visible))

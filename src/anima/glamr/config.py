@@ -37,6 +37,7 @@ class TrainConfig:
                                           "(one length per batch; 30 keeps the short running clips)")
     pose_noise_deg: float = option(3.0, "trajectory predictor training: hinge-angle noise on its input, degrees")
     d_model: int = option(128, "infiller Transformer width")
+    infill_residual: bool = option(True, "the infiller decodes a correction of linear interpolation")
     nz: int = option(32, "latent size of both CVAEs")
     hidden: int = option(128, "trajectory LSTM hidden size")
     threads: int = option(1, "torch CPU threads")

@@ -151,6 +151,7 @@ class InfillerArch:
     nz: int = 32  # [128]
     dropout: float = 0.1
     out_mlp: tuple[int, ...] = (256,)  # [512, 256]
+    residual: bool = False  # decode a correction of the window's linear interpolation (False: whole poses)
 
 
 def time_encoding(frames: torch.Tensor, dim: int) -> torch.Tensor:
@@ -159,6 +160,23 @@ def time_encoding(frames: torch.Tensor, dim: int) -> torch.Tensor:
     freq = torch.exp(-math.log(10000.0) * half / dim)
     ang = frames[..., None].float() * freq
     return torch.stack([ang.sin(), ang.cos()], dim=-1).flatten(-2)
+
+
+def linear_window(poses: torch.Tensor, visible: torch.Tensor) -> torch.Tensor:
+    """:func:`linear_infill` of each window ``poses [B, h, D]``, ``visible [B, h]`` in torch (ends held; a
+    window with no visible frame gives zeros, the mean pose in normalized units)."""
+    b, h, _ = poses.shape
+    t = torch.arange(h, device=poses.device).expand(b, h)
+    prev = torch.where(visible, t, -1).cummax(1).values
+    nxt = torch.where(visible, t, h).flip(1).cummin(1).values.flip(1)
+    prev_ok, next_ok = prev >= 0, nxt < h
+    lo = torch.where(prev_ok, prev, nxt).clamp(0, h - 1)
+    hi = torch.where(next_ok, nxt, prev).clamp(0, h - 1)
+    span = (hi - lo).clamp(min=1)
+    w = ((t - lo) / span).clamp(0, 1)[..., None]
+    pick = lambda idx: poses.gather(1, idx[..., None].expand(-1, -1, poses.shape[2]))  # noqa: E731
+    out = (1 - w) * pick(lo) + w * pick(hi)
+    return out * (prev_ok | next_ok)[..., None]
 
 
 def masked_mean(x: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
@@ -176,7 +194,8 @@ class InfillerCVAE(nn.Module):
       with the pooled context, MLP -> ``(mu, logvar)``;
     - learned prior ``p(z | context)``: MLP on the pooled context -> ``(mu, logvar)``;
     - decoder: queries ``time_encoding(t) + W z`` for all ``h`` frames attend to the context memory
-      (Transformer decoder), then an MLP -> poses.
+      (Transformer decoder), then an MLP -> poses, or with ``arch.residual`` a correction added to the window's
+      linear interpolation (so an untrained decoder is already the linear baseline, not the mean pose).
     """
 
     def __init__(self, arch: InfillerArch):
@@ -230,6 +249,9 @@ class InfillerCVAE(nn.Module):
         queries = time_encoding(self._frames(b, h, memory.device), self.arch.d_model) + self.z_in(z)[:, None]
         return self.out(self.decoder(queries, memory, memory_key_padding_mask=~keep))
 
+    def _poses(self, decoded: torch.Tensor, poses: torch.Tensor, visible: torch.Tensor) -> torch.Tensor:
+        return decoded + linear_window(poses, visible) if self.arch.residual else decoded
+
     def forward(self, poses: torch.Tensor, visible: torch.Tensor, target: torch.Tensor
                 ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:
         """Reconstruction through the posterior: (poses ``[B, h, D]``, posterior (mu, logvar), prior (mu, logvar))."""
@@ -237,7 +259,7 @@ class InfillerCVAE(nn.Module):
         post = self.posterior(memory, keep, target)
         prior = self.prior(memory, keep)
         z = post[0] + torch.randn_like(post[0]) * torch.exp(0.5 * post[1])
-        return self.decode(memory, keep, z, poses.shape[1]), post, prior
+        return self._poses(self.decode(memory, keep, z, poses.shape[1]), poses, visible), post, prior
 
     @torch.no_grad()
     def sample(self, poses: torch.Tensor, visible: torch.Tensor, generator: torch.Generator | None = None,
@@ -246,7 +268,8 @@ class InfillerCVAE(nn.Module):
         memory, keep = self.encode_context(poses * visible[..., None], visible)
         mu, logvar = self.prior(memory, keep)
         noise = torch.zeros_like(mu) if mean else torch.randn(mu.shape, generator=generator)
-        return self.decode(memory, keep, mu + noise * torch.exp(0.5 * logvar), poses.shape[1])
+        return self._poses(self.decode(memory, keep, mu + noise * torch.exp(0.5 * logvar), poses.shape[1]), poses,
+                           visible)
 
 
 def gaussian_kl_between(mu_q: torch.Tensor, logvar_q: torch.Tensor, mu_p: torch.Tensor, logvar_p: torch.Tensor

@@ -134,7 +134,8 @@ class InfillTask(Task):
         self.cfg, self.sampler, self.spec, self.cvae = cfg, sampler, WindowSpec(), cvae
         dim = len(stats.mean)
         self.name = "infiller" if cvae else "convae"
-        self.arch = InfillerArch(dim, d_model=cfg.d_model, nz=cfg.nz) if cvae else ConvAEArch(dim)
+        self.arch = (InfillerArch(dim, d_model=cfg.d_model, nz=cfg.nz, residual=cfg.infill_residual) if cvae
+                     else ConvAEArch(dim))
         self.module = InfillerCVAE(self.arch) if cvae else ConvAE(self.arch)
         self.lr = cfg.lr_infiller
         self.noise = float(np.deg2rad(cfg.pose_noise_deg))
