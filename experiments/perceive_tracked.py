@@ -25,6 +25,8 @@ RUNS = {  # name -> (split, input, extra flags)
     "test_noisy_no_residual": ("test", "noisy", ("--no-residual",)),
     "test_noisy_no_angle_residuals": ("test", "noisy", ("--no-angle-residuals",)),
     "val_noisy": ("val", "noisy", ()),
+    "test_noisy_smoothing0": ("test", "noisy", ("--smoothing", "0")),
+    "test_clean_smoothing0": ("test", "clean", ("--smoothing", "0")),
 }  # fmt: skip
 SMOOTHING_GRID = (0.0, 0.033, 0.067, 0.1)  # s: 0 to 3 frames at 30 Hz
 ROW_NAMES = {"kinematic": "KinPose (kinematic)", "reference": "KinPose + IK (cmu08, not simulated)",

@@ -11,7 +11,7 @@ DATASETS = ("humaneva",)
 MODELS = ("kinematic", "tracked")
 """``kinematic``: KinPose; ``tracked``: KinPose followed by the universal tracker (:mod:`anima.perceive.tracked`)."""
 INPUTS = ("clean", "noisy")
-TRACKED_SMOOTHING_S = 0.0
+TRACKED_SMOOTHING_S = 0.067
 """``--model tracked``'s smoothing of the estimate (s), picked on the validation carve (docs/results/perceive.md)."""
 
 
