@@ -8,7 +8,7 @@ segment starts on the start clip's frame (its reference velocity). A fall (or a 
 the humanoid onto the reference at that frame (:func:`anima.track.follow.follow_motion`) and counts in
 ``falls``; the loop goes on from there. The humanoid's history then restarts too: kappa's next past holds
 the reference up to the reset and the simulation after it (a fallen body's frames followed by a jump back
-onto the reference would be a motion no training clip has: kappa extrapolates it into spins and dives).
+onto the reference would be a motion no training clip has; docs/results/synthesize.md measures the rule).
 
 With ``retries > 0`` the loop looks ahead: a proposal the tracker falls on is simulated and thrown away,
 and kappa proposes again from the same state, up to ``retries`` times (the last try is kept whatever
@@ -79,7 +79,7 @@ def synthesize(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: Imitati
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
     generator = torch.Generator().manual_seed(seed)
-    history = start_qpos  # the past kappa conditions on: the start clip, then simulated frames only
+    history = start_qpos  # the past kappa conditions on: the start clip, then what the humanoid lived (_lived)
     sim, ref = [start_qpos[-1:]], [start_qpos[-1:]]
     out = Synthesis(np.zeros(0), np.zeros(0))
     state = None  # (qpos, qvel) to go on from; None: the first segment starts on its reference
