@@ -29,7 +29,8 @@ RUNS = {  # name -> (split, input, extra flags)
     "test_clean_smoothing0": ("test", "clean", ("--smoothing", "0")),
 }  # fmt: skip
 SMOOTHING_GRID = (0.0, 0.033, 0.067, 0.1)  # s: 0 to 3 frames at 30 Hz
-ROW_NAMES = {"kinematic": "KinPose (kinematic)", "reference": "KinPose + IK (cmu08, not simulated)",
+ROW_NAMES = {"kinematic": "KinPose (kinematic)", "smoothed": "KinPose smoothed (the tracker's input)",
+             "reference": "KinPose smoothed + IK (cmu08, not simulated)",
              "tracked": "KinPose + universal tracker", "tracked_bones": "... with the estimate's bone lengths"}
 METRICS = ("mpjpe", "pa_mpjpe", "accel", "fs", "gp")
 
@@ -77,7 +78,8 @@ def report(out: Path) -> None:
               f"{res['fps_pipeline']:.0f} (pipeline)\n")
         print("| Walk + Jog + Box | " + " | ".join(METRICS) + " |\n|---|" + "---|" * len(METRICS))
         for row, label in ROW_NAMES.items():
-            print(_line(label, res["rows"][row]))
+            if row in res["rows"]:
+                print(_line(label, res["rows"][row]))
         print(f"(ground truth's own joint-based FS / GP: {res['gt_fs']:.1f} / {res['gt_gp']:.1f})\n")
         print("| per action: tracked (kinematic) | " + " | ".join(METRICS) + " |\n|---|" + "---|" * len(METRICS))
         tracked, kin = res["rows"]["tracked"], res["rows"]["kinematic"]

@@ -61,7 +61,7 @@ def test_run_tracked_shows_the_humanoid_beside_the_estimate(tmp_path, tiny_run, 
                  "--run", str(tiny_run), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["frames"] == 10 and out["rate_hz"] == 30.0 and out["resets"] >= 0  # 20 frames at 60 Hz
-    assert set(out["rows"]) == {"tracked", "tracked_bones", "reference", "kinematic"}
+    assert set(out["rows"]) == {"tracked", "tracked_bones", "reference", "smoothed", "kinematic"}
     frame = imageio.get_reader(video).get_data(0)
     half = frame.shape[1] // 2
     assert frame.shape[1] == 2 * 600 and frame.shape[0] == 464  # two panels of the camera's 2 (cx, cy), in 8 px

@@ -94,6 +94,7 @@ class TrackedSequence:
     """One tracked sequence, all at the tracker's rate (30 Hz)."""
 
     kinematic: np.ndarray  # [T, 15, 3] KinPose's world joints, resampled
+    smoothed: np.ndarray  # [T, 15, 3] the same smoothed: what the IK is given
     sim_joints: np.ndarray  # [T, 15, 3] the simulated humanoid's HumanEva points
     ref_joints: np.ndarray  # [T, 15, 3] the IK reference's points (what the tracker was asked to follow)
     sim_feet: np.ndarray  # [T, 4, 3] foot points of the simulated humanoid
@@ -138,7 +139,8 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
 
     kinematic, _ = resample(np.asarray(joints, np.float64), fps, tracker.fps)
     start = time.process_time()
-    motion = joints_to_motion(smooth(kinematic, tracker.smoothing_s, tracker.fps), tracker.fps, tracker.ik, name=name)
+    smoothed = smooth(kinematic, tracker.smoothing_s, tracker.fps)
+    motion = joints_to_motion(smoothed, tracker.fps, tracker.ik, name=name)
     ik_s = time.process_time() - start
     start = time.process_time()
     if motion.num_frames < 2:
@@ -150,7 +152,7 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
         sim_qpos, ref_qpos = followed.sim_qpos, followed.ref_qpos
         resets, force = followed.resets, followed.residual_force_n
     follow_s = time.process_time() - start
-    return TrackedSequence(kinematic, qpos_points(tracker.ik, sim_qpos), qpos_points(tracker.ik, ref_qpos),
+    return TrackedSequence(kinematic, smoothed, qpos_points(tracker.ik, sim_qpos), qpos_points(tracker.ik, ref_qpos),
                            foot_points(tracker.model, sim_qpos), foot_points(tracker.model, ref_qpos), sim_qpos,
                            resets, force, ik_s, follow_s)
 
@@ -163,7 +165,7 @@ def with_bone_lengths(joints: np.ndarray, estimate: np.ndarray) -> np.ndarray:
     return set_bone_lengths(joints, lengths)
 
 
-ROWS = ("tracked", "tracked_bones", "reference", "kinematic")
+ROWS = ("tracked", "tracked_bones", "reference", "smoothed", "kinematic")
 """The rows of the tracked evaluation (all at 30 Hz, :func:`sequence_rows`)."""
 
 
@@ -193,8 +195,9 @@ def sequence_rows(seq: TrackedSequence, estimate: np.ndarray, gt: np.ndarray, so
                   ) -> dict[str, dict[str, tuple[float, int]]]:
     """Each row's metrics of one sequence, against the ground truth ``gt`` resampled to 30 Hz:
     ``tracked`` (the humanoid), ``tracked_bones`` (the humanoid with the estimate's bone lengths),
-    ``reference`` (the IK of the estimate, not simulated) and ``kinematic`` (KinPose itself, ankles lowered
-    by the sole offset ``sole_m`` as in ``perceive eval``)."""
+    ``reference`` (the IK of the smoothed estimate, not simulated), ``smoothed`` (KinPose smoothed as the
+    tracker's input) and ``kinematic`` (KinPose itself); these two with part 1's foot points, the ankles
+    lowered by the sole offset ``sole_m``."""
     from anima.metrics import pose
     from anima.perceive.humaneva import ANKLES
 
@@ -202,6 +205,7 @@ def sequence_rows(seq: TrackedSequence, estimate: np.ndarray, gt: np.ndarray, so
     return {"tracked": _row(seq.sim_joints, seq.sim_feet, gt, gt_feet),
             "tracked_bones": _row(with_bone_lengths(seq.sim_joints, estimate), seq.sim_feet, gt, gt_feet),
             "reference": _row(seq.ref_joints, grounded_soles(seq.ref_feet), gt, gt_feet),
+            "smoothed": _row(seq.smoothed, pose.foot_points(seq.smoothed, ANKLES, sole_m), gt, gt_feet),
             "kinematic": _row(seq.kinematic, pose.foot_points(seq.kinematic, ANKLES, sole_m), gt, gt_feet)}
 
 
