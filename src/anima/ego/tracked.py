@@ -5,8 +5,8 @@ step, with its own estimation reward). Here the video is read once, by PoseReg (
 states become a cmu08 reference motion (root path integrated from the estimated heading-frame velocities,
 :func:`anima.ego.state.qpos_from_state`), and the shipped universal tracker (:mod:`anima.track`, trained on
 mocap only, never on video) follows that reference in physics with its mean action
-(:func:`anima.track.follow.follow_motion`). The output is the simulated humanoid's joint angles: physically
-valid motion, but only as good as PoseReg's reference and the tracker's tracking of it.
+(:func:`anima.track.follow.follow_motion`). The output is the simulated humanoid's joint angles: simulated
+motion between resets, but only as good as PoseReg's reference and the tracker's tracking of it.
 
 Value-based fail-safe (thesis ch. 7, digest §7.1.11, kappa = 0.6): after every step the tracker's critic
 scores the new state, and when ``V(s_t) < kappa * V_typical`` the humanoid is reset onto the reference at that
