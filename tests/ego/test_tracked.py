@@ -139,7 +139,7 @@ def test_evaluation_scores_the_simulated_angles_and_splits_the_resets(tracker, w
     seq = _sequence(walk_qpos[:FRAMES])
     free = evaluate_tracked(est, tracker, [seq], threshold=None)
     row = free["per_sequence"]["02_00"]
-    assert row["n_reset"] == row["n_fall"] == row["n_failsafe"] == 0.0
+    assert row["n_reset"] == row["n_fall"] == row["n_failsafe"] == 0.0 and row["residual_force_n"] > 0.0
     assert 0.0 < row["e_pose"] < 0.5  # the tracker follows the true walk closely, but not exactly
     always = evaluate_tracked(est, tracker, [seq], threshold=np.inf)["per_sequence"]["02_00"]
     assert always["n_failsafe"] == always["n_reset"] == FRAMES - 2 and always["n_fall"] == 0.0

@@ -190,8 +190,9 @@ def load_threshold(path: str | Path, est: Estimator, tracker: Tracker) -> float:
 # ------------------------------------------------------------------------------------------------ evaluation
 def evaluate_tracked(est: Estimator, tracker: Tracker, seqs: list[EgoSequence],
                      threshold: float | None) -> dict[str, Any]:
-    """Per-sequence and mean metrics of the simulated humanoid's angles, with reset counts and the CPU time of
-    the tracking part of the loop (policy + simulation, per frame)."""
+    """Per-sequence and mean metrics of the simulated humanoid's angles, with reset counts, the mean magnitude of
+    the tracker's residual root force (N: the non-physical help RFC gives) and the CPU time of the tracking part
+    of the loop (policy + simulation, per frame)."""
     per_sequence, tracking_s = {}, 0.0
     for s in seqs:
         states = est.states(s["flow"])
@@ -200,7 +201,7 @@ def evaluate_tracked(est: Estimator, tracker: Tracker, seqs: list[EgoSequence],
         tracking_s += time.process_time() - start
         row = sequence_metrics(followed.sim_qpos[:, 7:], s["qpos"][:, 7:], s.fps)
         row.update(n_reset=float(len(followed.resets)), n_failsafe=float(watch.fired),
-                   n_fall=float(len(followed.resets) - watch.fired))
+                   n_fall=float(len(followed.resets) - watch.fired), residual_force_n=followed.residual_force_n)
         per_sequence[s.name] = row
     frames = int(sum(s.num_frames for s in seqs))
     return {"metrics": mean_over_sequences(per_sequence.values()), "per_sequence": per_sequence,
