@@ -67,6 +67,15 @@ def test_a_mujoco_reset_after_bad_accelerations_is_caught(env):
     assert term and info["sim_unstable"] == 1.0
 
 
+def test_every_mujoco_reset_is_caught_also_after_the_env_reset_the_world():
+    env = ImitationEnv(ImitationConfig())  # its own world: no earlier test's warnings
+    for _ in range(2):  # MuJoCo sets its warning count to 1 at each of its resets: the env must clear it
+        env.reset(options={"start_frame": 0})
+        env.qpos[7:] = 1e12
+        *_, term, _trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert term and info["sim_unstable"] == 1.0
+
+
 def test_cyclic_clip_loops_with_root_offset():
     cfg = ImitationConfig(clip=str(ASSETS / "mocap" / "02_01.amc"))
     vec = ImitationVecEnv(cfg, 1)

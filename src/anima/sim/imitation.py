@@ -66,8 +66,9 @@ from anima.sim.physics import BatchPhysics, LoopPhysics, body_velocities
 from anima.sim.reference import build_reference
 from anima.sim.rewards import (
     IMITATION_TERMS,
+    REWARD_TERMS,
     RewardConfig,
-    combine,
+    WeightedMean,
     end_effector_reward,
     pose_reward,
     residual_reward,
@@ -238,6 +239,8 @@ class ImitationVecEnv:
         self.num_hinges = skeleton.num_dofs
         self.body_pose_weight = np.where(self.is_foot[1:], cfg.reward.foot_pose_weight, 1.0)
         self.weights = term_weights(cfg.reward, cfg.rfc)
+        self._reward_mean = WeightedMean(REWARD_TERMS, self.weights)
+        self._imitation_mean = WeightedMean(IMITATION_TERMS, self.weights)
         self.k_residual = residual_scale(cfg.reward, cfg.rfc)
         self.explicit_ids = self._explicit_bodies(names)
         self.num_residual = {"none": 0, "implicit": 6, "explicit": 6 * len(self.explicit_ids)}[cfg.rfc]
@@ -480,9 +483,9 @@ class ImitationVecEnv:
             terms["residual"] = residual_reward(per_body[..., 3:].reshape(self.num_envs, -1), self.k_residual)
             terms["contact_point"] = residual_reward(per_body[..., :3].reshape(self.num_envs, -1),
                                                      k.k_contact_point)
-        reward = combine(terms, self.weights)
+        reward = self._reward_mean(terms)
         info = {f"reward/{name}": value for name, value in terms.items()}
-        info["reward/imitation"] = combine({n: terms[n] for n in IMITATION_TERMS if n in terms}, self.weights)
+        info["reward/imitation"] = self._imitation_mean(terms)
         info["joint_error"] = norm(pos - (ref.body_pos[f] + shift[:, None])).mean(-1)
         info.update(self._residual_magnitudes())
         return reward, info

@@ -9,10 +9,10 @@ backend (MuJoCo Warp) can implement the same attributes on device arrays.
 
 :class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
 (qpos, qvel, warmstart, inputs) in rows and steps all of them in C with one Python call, bit-identical to a
-loop over one ``MjData`` per world. The batch is persistent (one ``MjData`` per world), so the position and
-velocity stages that make the derived arrays current after a step or a reset are not computed twice: the
-next step continues from them (``mj_step2``) instead of recomputing them, and observing the new state
-costs no physics beyond ``mj_step`` itself. :class:`LoopPhysics` is the same interface over one ``MjData`` per
+loop over one ``MjData`` per world. It is not persistent: one ``MjData`` serves every world, which stays in
+cache, and that is faster than the persistent batch's continued steps (which skip recomputing the position
+and velocity stages but run 32 ``MjData`` out of cache; measured 12.3 against 12.1 ms per 32-world step).
+:class:`LoopPhysics` is the same interface over one ``MjData`` per
 world with a Python hook before every substep, for controllers that must run per substep (stable PD).
 
 Blow-ups: MuJoCo resets a world whose positions, velocities or accelerations become bad and raises a
@@ -33,6 +33,7 @@ from anima.sim import frames
 WARNING_COUNT = 1  # mjWarningStat columns: (lastinfo, number)
 BAD_STATE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                        mujoco.mjtWarning.mjWARN_BADQACC)]
+BAD_STATE_COLUMNS = slice(min(BAD_STATE_WARNINGS), max(BAD_STATE_WARNINGS) + 1)  # consecutive in mjtWarning
 MAX_SPEED = 1e3  # rad/s or m/s: no motion of a human body reaches it; a state beyond it is a blow-up
 STATE_FIELDS = ("qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied")
 DERIVED_FIELDS = ("xpos", "xquat", "xipos", "sensordata", "subtree_com", "cvel")
@@ -56,36 +57,36 @@ def body_velocities(physics, body_ids: np.ndarray | slice, root_id: int,
 
 
 class BatchPhysics:
-    """N worlds of ``model`` stepped by a persistent ``mujoco.batch`` on ``nthread`` threads (1 per rollout
-    worker). The velocity stage (``cvel``) is always current: it is the first half of the next step, so it
-    costs nothing here; ``velocities`` is taken for the interface the other backends share."""
+    """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker).
+    ``velocities``: also make the velocity stage (``cvel``) current after every step and reset."""
 
-    stage = mujoco.mjtStage.mjSTAGE_VEL
-
-    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = True):
+    def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = False):
         self.model = model
         self.num_worlds = num_worlds
-        self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread, persistent=True)
+        self.stage = mujoco.mjtStage.mjSTAGE_VEL if velocities else mujoco.mjtStage.mjSTAGE_POS
+        self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread)
         for name in STATE_FIELDS + DERIVED_FIELDS:
             setattr(self, name, self.batch.bind(name))
         self.batch.reset(stage=self.stage)
+        self._fresh_row = self.batch.state[0].copy()  # a world's state after a reset: zero inputs, no warmstart
 
     def step(self, nstep: int) -> np.ndarray:
         """Advance every world ``nstep`` substeps with the current inputs; derived arrays then describe
         the new state. Returns the worlds that blew up [N] (their state is not to be trusted)."""
-        before = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1)
+        before = self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT].sum(1)
         failed = np.zeros(self.num_worlds, bool)
         try:
             self.batch.step(nstep=nstep, stage=self.stage)
         except mjbatch.SimulationError as exc:  # a MuJoCo error in some worlds: the others ran to completion
             failed[exc.ids] = True
-        reset = self.batch.warning[:, BAD_STATE_WARNINGS, WARNING_COUNT].sum(1) > before
+        reset = self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT].sum(1) > before
         return failed | reset | runaway(self.qpos, self.qvel)
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Put worlds ``ids`` at (qpos, qvel) with zero inputs and a fresh solver warmstart."""
         ids = np.asarray(ids, dtype=np.int64)
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.batch.state[ids] = self._fresh_row  # what batch.reset writes, without resetting the whole MjData
+        self.batch.warning[ids] = 0  # as a reset clears them: MuJoCo's own resets (bad states) set them to 1
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
         self.batch.forward(ids, stage=self.stage)

@@ -24,6 +24,7 @@ terms (``IMITATION_TERMS``) by their own weights.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,20 +91,31 @@ def residual_reward(residual_action: np.ndarray, k: float) -> np.ndarray:
     return np.exp(-k * np.add.reduce(residual_action * residual_action, axis=-1))
 
 
+class WeightedMean:
+    """The weighted mean of the reward terms ``names`` that have a positive weight, summed in that order:
+    an accumulation over the stacked terms, the same additions as a loop over them in three array
+    operations, with the names, weights and their total fixed once."""
+
+    def __init__(self, names: Sequence[str], weights: dict[str, float]):
+        self.names = [name for name in names if weights.get(name, 0.0) > 0]
+        self.weights = np.array([weights[name] for name in self.names])
+        self.total = max(sum(weights[name] for name in self.names), 1e-12)
+
+    def __call__(self, terms: dict[str, np.ndarray]) -> np.ndarray:
+        if not self.names:
+            return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
+        stacked = np.array([terms[name] for name in self.names])
+        scale = self.weights.astype(np.result_type(stacked, 1.0), copy=False)
+        return np.add.accumulate(stacked * scale.reshape(-1, *(1,) * (stacked.ndim - 1)), axis=0)[-1] / self.total
+
+
 def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
-    """Weighted mean of the terms with positive weight, summed in the order of ``terms`` (an accumulation
-    over the stacked terms: the same additions as a loop over them, in three array operations)."""
-    used = [name for name in terms if weights.get(name, 0.0) > 0]
-    if not used:
-        return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
-    total = sum(weights[name] for name in used)
-    stacked = np.array([terms[name] for name in used])
-    scale = np.array([weights[name] for name in used], dtype=np.result_type(stacked, 1.0))
-    scale = scale.reshape(-1, *(1,) * (stacked.ndim - 1))
-    return np.add.accumulate(stacked * scale, axis=0)[-1] / max(total, 1e-12)
+    """Weighted mean of the terms with positive weight, in the order of ``terms``."""
+    return WeightedMean(list(terms), weights)(terms)
 
 
 IMITATION_TERMS = ("pose", "vel", "ee", "root_pose", "root_vel", "root_pos")
+REWARD_TERMS = ("pose", "ee", "root_pose", "root_vel", "root_pos", "vel", "residual", "contact_point")  # env order
 
 
 def term_weights(cfg: RewardConfig, rfc: str) -> dict[str, float]:
