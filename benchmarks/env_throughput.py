@@ -13,7 +13,9 @@ other processes hits both alike; the medians are printed. The last line is ``rat
 bound (1.0 = the env costs nothing beyond physics). A second ratio compares against ``mujoco.batch`` stepping
 the same states with no env around it (the backend's own floor).
 
-``--clock cpu`` times with this process's CPU time instead of wall time: on a machine shared with other
+The line before it is the env's own cost: the time per batched step outside the physics call (the
+physics call timed inside the env round), the number that speed work on observations, rewards and resets
+moves. ``--clock cpu`` times with this process's CPU time instead of wall time: on a machine shared with other
 jobs, the share of a core each round gets changes from second to second, and the CPU time of the process
 does not count the time it waited (cache and memory contention still count).
 """
@@ -35,11 +37,21 @@ CLOCKS: dict[str, Clock] = {"wall": time.perf_counter, "cpu": time.process_time}
 
 def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
               clock: Clock = time.perf_counter) -> tuple[float, dict[str, np.ndarray]]:
-    """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...]."""
+    """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...].
+    ``env_round.outside_physics`` holds the time per batched step spent outside the physics call."""
     phys = env.physics
     record = {name: [] for name in ("qpos", "qvel", "ctrl", "qfrc_applied")}
     actions = (0.05 * rng.standard_normal((steps, env.num_envs, *env.action_space.shape))).astype(np.float32)
-    elapsed = 0.0
+    elapsed, in_physics = 0.0, [0.0]
+    physics_step = phys.step
+
+    def timed_physics_step(nstep: int) -> np.ndarray:
+        start = clock()
+        blew_up = physics_step(nstep)
+        in_physics[0] += clock() - start
+        return blew_up
+
+    phys.step = timed_physics_step  # shadows the method for this round only
     for a in actions:
         for name in ("qpos", "qvel"):  # untimed: the bound replays the states the env really visits
             record[name].append(getattr(phys, name).copy())
@@ -52,6 +64,8 @@ def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
         for i in np.flatnonzero(term | trunc):
             env.reset_one(i)
         elapsed += (t1 - t0) + (clock() - t2)
+    del phys.step
+    env_round.outside_physics = (elapsed - in_physics[0]) / steps
     return steps * env.num_envs / elapsed, {name: np.array(v) for name, v in record.items()}
 
 
@@ -91,9 +105,11 @@ def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int
     rng = np.random.default_rng(0)
     env_round(env, 20, rng)  # warm-up
     env_rates, raw_rates, batch_rates = [], [], []
+    measure.outside_physics = []
     for _ in range(rounds):
         rate, states = env_round(env, steps, rng, clock)
         env_rates.append(rate)
+        measure.outside_physics.append(env_round.outside_physics)
         raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas, clock))
         batch_rates.append(batch_round(backend, states, env.cfg.substeps, clock))
     ratio = float(np.median(np.array(env_rates) / np.array(raw_rates)))
@@ -115,6 +131,8 @@ def main() -> None:
     print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
     print(f"mujoco.batch alone (same states): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
+    print(f"env time outside the physics call (observation, reward, resets): "
+          f"{np.median(measure.outside_physics) * 1e3:.2f} ms per batched step")
     print(f"ratio: {ratio:.3f}")
 
 
