@@ -51,7 +51,7 @@ def test_optimization_fits_keypoints_from_perturbed_cameras(clean_sequence):
     _, _, ego, local = _truth(s)
     prob = _problem(s, local, ego)
     trans0 = s["cam_trans"][None] + np.array([0.3, -0.2, 0.5], dtype=np.float32)  # a wrong camera position
-    cfg = OptimConfig(iters_cam=60, iters_all=0)
+    cfg = OptimConfig(iters_all=0)  # stage 1 as configured: cameras only
     traj = angle_form(ego)
     rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
     _, before = energy(cfg, prob, traj, rot6, torch.tensor(trans0))

@@ -61,11 +61,11 @@ class OptimConfig:
     lr_cam: float = option(1e-2, "stage 1 Adam learning rate")
     lr_all: float = option(3e-3, "stage 2 Adam learning rate")
     w_2d: float = option(1.0, "2D keypoint term weight")
-    w_rot: float = option(1.0, "camera-frame root rotation term weight")
+    w_rot: float = option(0.1, "camera-frame root rotation term weight (validation pick, docs/results/glamr.md)")
     w_trans: float = option(0.1, "camera-frame root translation term weight (depth is ambiguous)")
-    w_reg: float = option(1.0, "egocentric trajectory regularizer weight")
+    w_reg: float = option(100.0, "egocentric trajectory regularizer weight (validation pick)")
     w_smooth: float = option(1.0, "camera smoothness weight")
-    cam_smooth_order: int = option(1, "camera smoothness on first (1, thesis: still cameras) or second (2: steady "
+    cam_smooth_order: int = option(2, "camera smoothness on first (1, thesis: still cameras) or second (2: steady "
                                       "motion) differences of the camera rotation and centre")
     w_roll: float = option(1.0, "camera roll weight")
     s_px: float = option(10.0, "2D residual scale, px")
