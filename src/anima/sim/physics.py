@@ -9,9 +9,9 @@ backend (MuJoCo Warp) can implement the same attributes on device arrays.
 
 :class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
 (qpos, qvel, warmstart, inputs) in rows and steps all of them in C with one Python call, bit-identical to a
-loop over one ``MjData`` per world. It is not persistent: one ``MjData`` serves every world, which stays in
-cache, and that is faster than the persistent batch's continued steps (which skip recomputing the position
-and velocity stages but run 32 ``MjData`` out of cache; measured 12.3 against 12.1 ms per 32-world step).
+loop over one ``MjData`` per world. It is not persistent: one ``MjData`` serves every world and stays in
+cache, which was faster than a persistent batch's continued steps (they skip recomputing the position and
+velocity stages, but run one ``MjData`` per world out of cache; docs/results/sim_v2/env_speed.md).
 :class:`LoopPhysics` is the same interface over one ``MjData`` per
 world with a Python hook before every substep, for controllers that must run per substep (stable PD).
 
