@@ -1,5 +1,7 @@
 """follow_motion gives one simulated state per reference frame, in order, across the resets after falls."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -31,6 +33,14 @@ def test_the_shipped_tracker_follows_the_walk_without_a_reset(tracker_and_walk):
     # root-relative 29.1 mm as in `anima track eval tracker` (test_shipped.py): it simulates, and it tracks
     assert 5.0 < mpjpe_mm(followed.sim_positions, followed.ref_positions) < 45.0
     assert followed.residual_force_n > 0.0
+
+
+def test_a_cyclic_motion_is_followed_once_to_its_last_frame(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    once = follow_motion(policy, env_cfg, walk)
+    looped = follow_motion(policy, env_cfg, dataclasses.replace(walk, cyclic=True))
+    assert looped.num_frames == walk.num_frames and looped.resets == once.resets
+    np.testing.assert_array_equal(looped.sim_qpos, once.sim_qpos)
 
 
 def test_falls_are_reset_onto_the_reference_and_every_frame_stays_in_order(tracker_and_walk):

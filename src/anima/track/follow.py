@@ -9,6 +9,7 @@ output is not physically continuous.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,8 @@ def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: M
         raise ValueError(f"{motion.name}: a motion to follow needs at least 2 frames, got {motion.num_frames}")
     if abs(motion.fps - env_cfg.policy_hz) > 1e-6:
         motion = motion.resample(env_cfg.policy_hz)
+    # followed once to its last frame: a cyclic clip would loop on past it (and be cut every episode_steps)
+    motion = dataclasses.replace(motion, cyclic=False)
     env = ImitationEnv(env_cfg, motions=[motion])
     try:
         parts: list[tuple[Episode, int]] = []
