@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from env_throughput import measure
+from env_throughput import CLOCKS, measure
 
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import BatchPhysics
@@ -31,15 +31,18 @@ def main() -> None:
     ap.add_argument("--future", default="1,2,4,8,15", help="future reference frames observed")
     ap.add_argument("--rfc", default="implicit")
     ap.add_argument("--cache-dir", default=None)
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="wall", help="wall time, or this process's CPU time")
     args = ap.parse_args()
     library = load_library(args.clips, cache_dir=args.cache_dir)
     cfg = ImitationConfig(rfc=args.rfc, observation="tracking", phase_obs=False, segment_seconds=2.0,
                           future_frames=tuple(int(k) for k in args.future.split(",")))
     env = ImitationVecEnv(cfg, args.envs, library.motions)
-    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs, velocities=True), args.rounds, args.steps)
+    e, r, b, ratio = measure(env, BatchPhysics(env.model, args.envs, velocities=True), args.rounds, args.steps,
+                           CLOCKS[args.clock])
     print(f"library: {len(library.motions)} clips, {library.frames} frames at 30 Hz, {len(library.skipped)} skipped; "
           f"observation {env.observation_space.shape[0]} numbers (future frames {args.future})", flush=True)
-    print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {cfg.substeps} substeps, {args.envs} worlds")
+    print(f"model: {env.model.nbody - 1} bodies, {env.model.nv} DoFs, {cfg.substeps} substeps, {args.envs} worlds, "
+          f"{args.clock} clock")
     print(f"raw mj_step bound ({args.envs} MjData round-robin, visited states): {r:,.0f} policy steps/s")
     print(f"mujoco.batch alone (same states, velocity stage): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"tracking env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
