@@ -30,7 +30,8 @@ class Browser:
     def __init__(self, executable: str, timeout_s: float = 30.0):
         from websockets.sync.client import connect
 
-        self._profile = tempfile.TemporaryDirectory()
+        # Chromium's helper processes can still write into the profile while it is removed (seen under load)
+        self._profile = tempfile.TemporaryDirectory(ignore_cleanup_errors=True)
         self._proc = subprocess.Popen([executable, *FLAGS, f"--user-data-dir={self._profile.name}", "about:blank"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         port = self._devtools_port(timeout_s)
@@ -91,4 +92,5 @@ class Browser:
             self._proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             self._proc.kill()
+            self._proc.wait()
         self._profile.cleanup()
