@@ -21,6 +21,18 @@ def _truth(seq):
     return pos, quat, ego, local
 
 
+def _true_rot6(seq) -> torch.Tensor:
+    """The true cameras' rotations in the optimizer's 6D form (first two columns), batch of one."""
+    return torch.tensor(np.concatenate([seq["cam_rot"][..., 0], seq["cam_rot"][..., 1]], -1))[None]
+
+
+def _energy_at_truth_setup(seq):
+    """(problem, default config, true trajectory, true camera rotations and translations) of a sequence."""
+    _, _, ego, local = _truth(seq)
+    return (_problem(seq, local, ego), OptimConfig(), angle_form(ego), _true_rot6(seq),
+            torch.tensor(seq["cam_trans"])[None])
+
+
 def test_initial_cameras_recover_true_cameras(clean_sequence):
     s = clean_sequence
     pos, quat, _, _ = _truth(s)
@@ -33,12 +45,7 @@ def test_initial_cameras_recover_true_cameras(clean_sequence):
 
 def test_energy_is_near_zero_at_the_truth_and_grows_off_it(clean_sequence):
     s = clean_sequence
-    _, _, ego, local = _truth(s)
-    prob = _problem(s, local, ego)
-    cfg = OptimConfig()
-    traj = angle_form(ego)
-    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
-    trans = torch.tensor(s["cam_trans"])[None]
+    prob, cfg, traj, rot6, trans = _energy_at_truth_setup(s)
     _, terms = energy(cfg, prob, traj, rot6, trans)
     assert terms["2d"] < 1e-3 and terms["rot"] < 1e-3 and terms["trans"] < 1e-3 and terms["reg"] == 0.0
     shifted = dict(traj, dxy=traj["dxy"] + 0.01)
@@ -53,7 +60,7 @@ def test_optimization_fits_keypoints_from_perturbed_cameras(clean_sequence):
     trans0 = s["cam_trans"][None] + np.array([0.3, -0.2, 0.5], dtype=np.float32)  # a wrong camera position
     cfg = OptimConfig(iters_all=0)  # stage 1 as configured: cameras only
     traj = angle_form(ego)
-    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
+    rot6 = _true_rot6(s)
     _, before = energy(cfg, prob, traj, rot6, torch.tensor(trans0))
     _, after = optimize(cfg, prob, s["cam_rot"][None], trans0)
     assert after["2d"] < 0.2 * before["2d"]
@@ -118,12 +125,7 @@ def test_regularizer_frees_only_the_world_gauge_at_frame_zero(clean_sequence):
     # moving the start (xy, heading) is a change of world frame and must cost nothing; the first frame's tilt and
     # height are real errors (a free first tilt turned the heading that G-MPJPE aligns on)
     s = clean_sequence
-    _, _, ego, local = _truth(s)
-    prob = _problem(s, local, ego)
-    cfg = OptimConfig()
-    traj = angle_form(ego)
-    rot6 = torch.tensor(np.concatenate([s["cam_rot"][..., 0], s["cam_rot"][..., 1]], -1))[None]
-    trans = torch.tensor(s["cam_trans"])[None]
+    prob, cfg, traj, rot6, trans = _energy_at_truth_setup(s)
 
     def reg_with(key: str, delta: float) -> float:
         moved = traj[key].clone()
