@@ -3,10 +3,11 @@
     OMP_NUM_THREADS=1 nohup nice -n 19 python3 experiments/traj_train_all.py > runs/traj/train_all.log 2>&1 &
 
 Resumable: every training call passes ``--resume``, so killing and rerunning continues where it stopped (a
-stage that ended on its time budget continues when the budget in ``STAGE1``/``STAGE2`` is raised). Per scene,
-about 1 h of CPU (issue 11): stage 1 (CVAE) for up to 40 min, then stage 2 (sampler) on the best stage-1
-epoch for up to 20 min; each stage keeps its best-validation epoch (``stage<N>_best.ckpt``, scored on 100 of
-the scene's ``val`` windows) and stops early once validation has not improved for ``patience`` epochs.
+stage that ended on its time budget continues when ``--scale`` is raised). Per scene, about 1 h of CPU
+(issue 11): stage 1 (CVAE) for up to 40 min, then stage 2 (sampler) on the best stage-1 epoch for up to
+20 min (``--scale`` multiplies both budgets); each stage keeps its best-validation epoch
+(``stage<N>_best.ckpt``, scored on 100 of the scene's ``val`` windows) and stops early once validation has
+not improved for ``patience`` epochs.
 
 The shipped stage is chosen on the **full val split** (minADE20 + minFDE20; stage 1 = 20 prior samples,
 stage 2 = the sampler's 20 latents) and copied to ``src/anima/assets/pretrained/traj/<scene>.ckpt`` only with
@@ -26,9 +27,10 @@ from pathlib import Path
 
 WIDTH = ["--d-model", "128", "--num-heads", "8", "--ff-dim", "256", "--mlp-hidden", "256,128"]
 STAGE1 = ["--epochs", "30", "--lr", "5e-4", "--lr-decay-every", "6", "--variety-samples", "20",
-          "--time-budget-s", "2400", "--patience", "4", "--checkpoint-every", "25", *WIDTH]
+          "--patience", "4", "--checkpoint-every", "25", *WIDTH]
 STAGE2 = ["--epochs", "12", "--lr", "5e-4", "--lr-decay-every", "4", "--agents-per-batch", "128",
-          "--time-budget-s", "1200", "--patience", "3", "--checkpoint-every", "25"]
+          "--patience", "3", "--checkpoint-every", "25"]
+BUDGET_S = {1: 2400.0, 2: 1200.0}  # wall-clock per stage at --scale 1 (issue 11: ~1 h of CPU per scene)
 RUNS = Path("runs/traj")
 RESULTS = RUNS / "results"
 TRAJ = [sys.executable, "-m", "anima.traj"]
@@ -58,12 +60,12 @@ def score(scene: str, checkpoint: Path, split: str, log: Path) -> dict:
     return result
 
 
-def train_scene(scene: str) -> Path:
+def train_scene(scene: str, scale: float) -> Path:
     run = RUNS / scene
     run.mkdir(parents=True, exist_ok=True)
     for stage, flags in ((1, STAGE1), (2, STAGE2)):
         cmd = [*TRAJ, "train", "--resume", "--no-progress", "--scene", scene, "--out", str(run),
-               "--stage", str(stage), *flags]
+               "--stage", str(stage), "--time-budget-s", f"{BUDGET_S[stage] * scale:.0f}", *flags]
         sh(cmd, run / "stderr.log")
     return run
 
@@ -90,9 +92,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", nargs="*", default=["eth", "hotel", "zara1", "zara2", "univ"])
     ap.add_argument("--ship", action="store_true", help="export the validation-chosen stage and score it on test")
+    ap.add_argument("--scale", type=float, default=1.0, help="multiply both stages' time budgets")
     args = ap.parse_args()
     for scene in args.scenes:
-        choose_and_ship(scene, train_scene(scene), args.ship)
+        choose_and_ship(scene, train_scene(scene, args.scale), args.ship)
     print(json.dumps({"done": True}), flush=True)
 
 
