@@ -164,14 +164,21 @@ def test_torch_arrays_share_the_device_memory(env):
 
 @requires_warp
 def test_env_runs_on_warp_like_on_c():
+    """``physics: warp`` is the env's device path: torch tensors on Warp's device out of every step, with
+    the observations, rewards and terminations of ``physics: c``."""
+    import torch
+
     cfg = ImitationConfig(random_start=False)
     envs = {name: ImitationVecEnv(dataclasses.replace(cfg, physics=name), 2) for name in ("c", "warp")}
+    assert envs["warp"].array_device == torch.device("cpu") and envs["c"].array_device is None
     actions = np.random.default_rng(0).normal(0, 0.05, (3, 2, envs["c"].action_space.shape[0]))
     for a in actions:
-        (obs_c, rew_c, term_c, _, _), (obs_w, rew_w, term_w, _, _) = (env.step_batch(a) for env in envs.values())
-        np.testing.assert_allclose(obs_w, obs_c, atol=0.05)
-        np.testing.assert_allclose(rew_w, rew_c, atol=0.02)
-        np.testing.assert_array_equal(term_w, term_c)
+        obs_c, rew_c, term_c, _, _ = envs["c"].step_batch(a)
+        obs_w, rew_w, term_w, _, info_w = envs["warp"].step_batch(torch.as_tensor(a, dtype=torch.float32))
+        assert all(isinstance(x, torch.Tensor) for x in (obs_w, rew_w, term_w, *info_w.values()))
+        np.testing.assert_allclose(obs_w.numpy(), obs_c, atol=0.05)
+        np.testing.assert_allclose(rew_w.numpy(), rew_c, atol=0.02)
+        np.testing.assert_array_equal(term_w.numpy(), term_c)
 
 
 def test_physics_option_is_checked():

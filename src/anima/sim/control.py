@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
@@ -39,14 +41,16 @@ def stable_pd_torque(model: mujoco.MjModel, data: mujoco.MjData, target: np.ndar
     return np.clip(tau, -limit, limit)
 
 
-def implicit_residual_wrench(action: np.ndarray, root_quat: np.ndarray, scale: float) -> np.ndarray:
-    """The root generalized force [..., 6] from normalized 6-D residual actions [..., 6].
+def implicit_residual_wrench(action: Any, root_quat: Any, scale: float) -> Any:
+    """The root generalized force [..., 6] from normalized 6-D residual actions [..., 6] (numpy arrays or
+    torch tensors).
 
     Force: given in the heading frame, rotated to world (qfrc of a free joint's linear DoFs is world).
     Torque: in the root's local frame, which is the frame of a free joint's angular DoFs.
     """
-    eta = np.asarray(action) * scale
-    return np.concatenate([frames.rotate_z(eta[..., :3], frames.yaw(root_quat)), eta[..., 3:6]], axis=-1)
+    xp = frames.namespace(action)
+    eta = xp.asarray(action) * scale
+    return xp.concat([frames.rotate_z(eta[..., :3], frames.yaw(root_quat)), eta[..., 3:6]], axis=-1)
 
 
 def apply_explicit_residual_forces(model: mujoco.MjModel, data: mujoco.MjData, body_ids: np.ndarray,

@@ -47,7 +47,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -95,23 +95,24 @@ class SimState:
     rows, heading (yaw), the cosine and sine that turn world vectors into the heading frame, the tilt (root
     orientation without heading) and the root linear velocity in the heading frame."""
 
-    qpos: np.ndarray
-    qvel: np.ndarray
-    heading: np.ndarray
-    cos: np.ndarray
-    sin: np.ndarray
-    tilt: np.ndarray
-    lin_vel: np.ndarray
+    qpos: Any
+    qvel: Any
+    heading: Any
+    cos: Any
+    sin: Any
+    tilt: Any
+    lin_vel: Any
 
     @classmethod
-    def of(cls, physics, rows: np.ndarray | slice) -> SimState:
+    def of(cls, physics, rows: Any) -> SimState:
         qpos, qvel = physics.qpos[rows], physics.qvel[rows]
         heading = frames.yaw(qpos[:, 3:7])
-        cos, sin = np.cos(-heading), np.sin(-heading)
+        xp = frames.namespace(qpos)
+        cos, sin = xp.cos(-heading), xp.sin(-heading)
         return cls(qpos, qvel, heading, cos, sin, frames.dehead(qpos[:, 3:7], heading),
                    frames.turn(qvel[:, :3], cos, sin))
 
-    def features(self) -> list[np.ndarray]:
+    def features(self) -> list[Any]:
         """The simulated state both observations start with: root height and tilt, hinge angles, root
         linear (heading frame) and angular velocity, hinge velocities."""
         return [self.qpos[:, 2:3], self.tilt, self.qpos[:, 7:], self.lin_vel, self.qvel[:, 3:]]
@@ -137,7 +138,8 @@ class ImitationConfig:
     residual_action: bool = option(True, "actions are offsets from the next reference pose (AddAct)")
     stable_pd: bool = option(False, "stable PD in Python per substep instead of MuJoCo's implicit PD")
     physics: str = option("c", "physics backend: c (MuJoCo C, mujoco.batch) or warp (MuJoCo Warp on the GPU, else "
-                               "the CPU; pip install 'anima[warp]')")
+                               "the CPU; pip install 'anima[warp]'; the env's arrays are then torch tensors on "
+                               "Warp's device)")
     gain_scale: float = option(1.0, "multiplier on every PD gain")
     phase_obs: bool = option(True, "observe the clip phase (single-clip imitation, as DeepMimic)")
     episode_steps: int = option(200, "episode length of cyclic clips (non-cyclic clips end with the clip)")
@@ -187,10 +189,11 @@ class ImitationConfig:
         return round(self.sim_hz / self.policy_hz)
 
 
-def norm(v: np.ndarray) -> np.ndarray:
+def norm(v: Any) -> Any:
     """Euclidean norms over the last axis; the arithmetic of ``np.linalg.norm(v, axis=-1)``, bit for bit,
     without its argument handling."""
-    return np.sqrt(np.add.reduce(v * v, axis=-1))
+    xp = frames.namespace(v)
+    return xp.sqrt(xp.sum(v * v, axis=-1))
 
 
 class ImitationVecEnv:
@@ -228,16 +231,22 @@ class ImitationVecEnv:
         self.bodies = slice(int(self.body_ids[0]), int(self.body_ids[-1]) + 1) if consecutive else self.body_ids
         self.parent_index = skeleton.parents
         self.ee_index = np.array([i for i, n in enumerate(names) if END_EFFECTOR_PATTERN.search(n)])
+        self.tracking = cfg.observation == "tracking"
+        self.physics = self._build_physics(num_envs)
+        # the arrays of the step: numpy, or torch tensors on the physics' device (physics warp), where every
+        # table below goes once (on numpy float64, frames.moved is the table itself)
+        like = self.physics.qpos
+        self.xp, self.dtype = frames.namespace(like), like.dtype
         self.ref = build_reference(motions, self.model, self.body_ids, self.parent_index, self.ee_index,
                                    cfg.policy_hz, cfg.ground_clearance)
-        self._phase = self._phase_table() if cfg.phase_obs else None
-        self._sink_height = self.ref.clip_min_root - cfg.fall_height  # [C]
-        self.tracking = cfg.observation == "tracking"
-        self.future = np.asarray(cfg.future_frames, dtype=np.int64)
+        self._phase = frames.moved(self._phase_table(), like) if cfg.phase_obs else None
+        self._sink_height = frames.moved(self.ref.clip_min_root - cfg.fall_height, like)  # [C]
+        self.future = frames.moved(np.asarray(cfg.future_frames, dtype=np.int64), like)
         self.segment_clip, self.segment_first, self.segment_last = self._segments()
         self.segment_weights = (self.segment_last - self.segment_first + 1).astype(np.float64)
+        self._device_segments: list[Any] | None = None  # the segment tables on the device path's device
         self.num_hinges = skeleton.num_dofs
-        self.body_pose_weight = np.where(self.is_foot[1:], cfg.reward.foot_pose_weight, 1.0)
+        self.body_pose_weight = frames.moved(np.where(self.is_foot[1:], cfg.reward.foot_pose_weight, 1.0), like)
         self.weights = term_weights(cfg.reward, cfg.rfc)
         self._reward_mean = WeightedMean(REWARD_TERMS, self.weights)
         self._imitation_mean = WeightedMean(IMITATION_TERMS, self.weights)
@@ -246,25 +255,45 @@ class ImitationVecEnv:
         self.num_residual = {"none": 0, "implicit": 6, "explicit": 6 * len(self.explicit_ids)}[cfg.rfc]
         low = np.concatenate([np.full(self.num_hinges, -np.pi), np.full(self.num_residual, -cfg.residual_limit)])
         self.action_space = gym.spaces.Box(low.astype(np.float32), -low.astype(np.float32), dtype=np.float32)
+        self.ref = self.ref.on(like)
+        self.fall_joints, self.ee_index = frames.moved(self.fall_joints, like), frames.moved(self.ee_index, like)
+        self.parent_index = frames.moved(np.asarray(self.parent_index), like)
+        self.explicit_ids = frames.moved(self.explicit_ids, like)
+        if not isinstance(self.bodies, slice):
+            self.bodies = frames.moved(self.bodies, like)
+        xp, where = self.xp, frames.device(like)
+        self._target = xp.zeros((num_envs, self.num_hinges), dtype=self.dtype, device=where)
+        self._residual = xp.zeros((num_envs, self.num_residual), dtype=self.dtype, device=where)
+        self.t = xp.zeros(num_envs, dtype=xp.int64, device=where)
+        self.episode_start = xp.zeros(num_envs, dtype=xp.int64, device=where)
+        self.clip = xp.zeros(num_envs, dtype=xp.int64, device=where)
+        self.segment = xp.zeros(num_envs, dtype=xp.int64, device=where)
+        self.rngs = [np.random.default_rng(i) for i in range(num_envs)]
+        if self.array_device is None:
+            for i in range(num_envs):
+                self.reset_one(i, seed=i)
+        else:  # one batched reset on the device (a world at a time would refresh every world each time)
+            self.start_generator = self._start_generator(0)
+            self.reset_done(xp.ones(num_envs, dtype=xp.bool, device=where))
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=tuple(self.observe().shape[1:]),
+                                                dtype=np.float32)
+
+    def _build_physics(self, num_envs: int) -> Any:
+        """The physics backend of ``cfg``: MuJoCo C (numpy arrays), stable PD in Python (numpy), or MuJoCo
+        Warp with torch tensors on its device (the env's device path)."""
+        cfg = self.cfg
         if cfg.stable_pd:
-            self.physics = LoopPhysics(self.model, num_envs, self._stable_pd_substep, velocities=self.tracking)
-        elif cfg.physics == "warp":
+            return LoopPhysics(self.model, num_envs, self._stable_pd_substep, velocities=self.tracking)
+        if cfg.physics == "warp":
             from anima.sim.warp_physics import WarpPhysics  # optional extra: imported only when asked for
 
-            self.physics = WarpPhysics(self.model, num_envs, velocities=self.tracking)
-        else:
-            self.physics = BatchPhysics(self.model, num_envs, velocities=self.tracking)
-        self._target = np.zeros((num_envs, self.num_hinges))
-        self._residual = np.zeros((num_envs, self.num_residual))
-        self.t = np.zeros(num_envs, dtype=np.int64)
-        self.episode_start = np.zeros(num_envs, dtype=np.int64)
-        self.clip = np.zeros(num_envs, dtype=np.int64)
-        self.segment = np.zeros(num_envs, dtype=np.int64)
-        self.rngs = [np.random.default_rng(i) for i in range(num_envs)]
-        for i in range(num_envs):
-            self.reset_one(i, seed=i)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=self.observe().shape[1:],
-                                                dtype=np.float32)
+            return WarpPhysics(self.model, num_envs, velocities=self.tracking, arrays="torch")
+        return BatchPhysics(self.model, num_envs, velocities=self.tracking)
+
+    @property
+    def array_device(self) -> Any:
+        """The torch device of the env's arrays (observations, rewards, flags, info), None for numpy."""
+        return None if self.xp is np else self.physics.qpos.device
 
     @staticmethod
     def _with_fall_sensors(humanoid, joints: np.ndarray) -> mujoco.MjModel:
@@ -316,11 +345,13 @@ class ImitationVecEnv:
                 raise ValueError(f"segment_weights: expected {self.segment_weights.shape} weights >= 0, "
                                  f"got {weights.shape}")
             self.segment_weights = weights
+            self._device_segments = None  # the device path sends the new weights with its next reset
 
-    def horizon(self) -> np.ndarray:
+    def horizon(self) -> Any:
         """Last reference frame each env's episode may reach."""
         cyclic = self.ref.clip_cyclic[self.clip]
-        return np.where(cyclic, self.episode_start + self.cfg.episode_steps, self.ref.clip_frames[self.clip] - 1)
+        return self.xp.where(cyclic, self.episode_start + self.cfg.episode_steps,
+                             self.ref.clip_frames[self.clip] - 1)
 
     def _draw_start(self, rng: np.random.Generator) -> tuple[int, int]:
         """(segment, start frame) of a random start: a segment by weight, then a frame in it uniformly."""
@@ -329,7 +360,7 @@ class ImitationVecEnv:
         return segment, int(rng.integers(self.segment_first[segment], self.segment_last[segment] + 1))
 
     def reset_one(self, i: int, seed: int | None = None, start_frame: int | None = None,
-                  clip: int | None = None) -> np.ndarray:
+                  clip: int | None = None) -> Any:
         """Start world ``i`` at ``start_frame`` of ``clip`` when given, else at a random start."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
@@ -342,22 +373,61 @@ class ImitationVecEnv:
             segment, start = self._draw_start(self.rngs[i])
         else:
             segment, start = 0, 0
-        self.clip[i], self.segment[i] = self.segment_clip[segment], segment
+        self.clip[i], self.segment[i] = int(self.segment_clip[segment]), segment
         self.episode_start[i] = self.t[i] = start
-        f, shift = self.ref.index(np.array([start]), self.clip[i])
-        qpos = self.ref.qpos[f].copy()
-        qpos[:, :3] += shift
-        self.set_state(i, qpos[0], self.ref.qvel[f[0]])
+        qpos, qvel = self._start_state([start], self.clip[i])
+        self.set_state(i, qpos[0], qvel[0])
         self._residual[i] = 0.0
-        return self._observation(np.array([i]))[0]
+        return self._observation(self.xp.asarray([i], device=frames.device(self.t)))[0]
 
-    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    def _start_state(self, start: Any, clip: Any) -> tuple[Any, Any]:
+        """(qpos, qvel) [n, ...] of the reference at frames ``start`` of clips ``clip``, root offset added."""
+        f, shift = self.ref.index(start, clip)
+        qpos = self.ref.qpos[f]
+        return self.xp.concat([qpos[:, :3] + shift, qpos[:, 3:]], axis=1), self.ref.qvel[f]
+
+    def reset_done(self, done: Any, seed: int | None = None) -> Any:
+        """The device path's resets: every world where ``done`` [N] (a bool tensor) starts anew, with no
+        copy to the host and no branch on the data; returns the observations [N] of all worlds. Starts are
+        drawn on the device (``random_start``: a segment by weight, then a frame in it uniformly) from
+        :attr:`start_generator`, seeded with ``seed`` when given (the rollout runner's per-iteration
+        seed). The numpy path draws the same way per world with its generator (:meth:`reset_one`)."""
+        import torch  # the device path has torch tensors
+
+        n, where = self.num_envs, self.array_device
+        if seed is not None:
+            self.start_generator = self._start_generator(seed)
+        if self._device_segments is None:
+            self._device_segments = [torch.as_tensor(table, device=where) for table in
+                                     (self.segment_weights, self.segment_clip, self.segment_first, self.segment_last)]
+        weights, segment_clip, segment_first, segment_last = self._device_segments
+        if self.cfg.random_start:
+            segment = torch.multinomial(weights, n, replacement=True, generator=self.start_generator)
+            first, last = segment_first[segment], segment_last[segment]
+            uniform = torch.rand(n, generator=self.start_generator, device=where, dtype=torch.float64)
+            start = torch.minimum(first + (uniform * (last - first + 1)).long(), last)
+        else:
+            segment = start = torch.zeros(n, dtype=torch.int64, device=where)
+        clip = segment_clip[segment]
+        for name, value in (("clip", clip), ("segment", segment), ("episode_start", start), ("t", start)):
+            setattr(self, name, torch.where(done, value, getattr(self, name)))
+        qpos, qvel = self._start_state(start, clip)
+        self.physics.reset_where(done, qpos, qvel)
+        self._residual = torch.where(done[:, None], 0.0, self._residual)
+        return self.observe()
+
+    def _start_generator(self, seed: int) -> Any:
+        import torch
+
+        return torch.Generator(device=self.array_device).manual_seed(int(seed))
+
+    def set_state(self, i: int, qpos: Any, qvel: Any) -> None:
         """Put world ``i`` at (qpos, qvel) (resets, or perturbations in evaluation)."""
         self.physics.set_state(np.array([i]), qpos, qvel)
 
-    def step_batch(self, actions: np.ndarray):
-        cfg, phys, ref = self.cfg, self.physics, self.ref
-        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+    def step_batch(self, actions: Any):
+        cfg, phys, ref, xp = self.cfg, self.physics, self.ref, self.xp
+        actions = xp.reshape(xp.asarray(actions, dtype=self.dtype, device=frames.device(self.t)), (self.num_envs, -1))
         f, shift = ref.index(self.t + 1, self.clip)  # the reference frame this step moves to
         target = actions[:, : self.num_hinges]
         self._target = target + ref.qpos[f, 7:] if cfg.residual_action else target
@@ -375,22 +445,23 @@ class ImitationVecEnv:
             sim = SimState.of(phys, slice(None))
             reward, info = self._reward(sim, f, shift)
             obs = self._observation(slice(None), sim)
-            fallen = self._fallen(f) if cfg.contact_termination else np.zeros(self.num_envs, bool)
+            fallen = self._fallen(f) if cfg.contact_termination else xp.zeros_like(unstable)
         sunk = phys.qpos[:, 2] < self._sink_height[self.clip]
         at_horizon = self.t >= self.horizon()
         clip_end = at_horizon & ~ref.clip_cyclic[self.clip]
         terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
         truncated = ~terminated & at_horizon
-        if unstable.any():
-            obs[unstable], reward[unstable] = 0.0, 0.0
-        info["sim_unstable"] = unstable.astype(float)
-        info["clip_end"] = (clip_end & ~unstable).astype(float)
-        info["track/clip"] = self.clip.astype(float)
-        info["track/segment"] = self.segment.astype(float)
-        info["track/failed"] = (terminated & ~(clip_end & ~unstable)).astype(float)
+        obs = xp.where(unstable[:, None], 0.0, obs)  # not obs[unstable] = 0: no branch on the device's data
+        reward = xp.where(unstable, 0.0, reward)
+        flag = self.dtype  # float64 in numpy, the physics' float32 on the device
+        info["sim_unstable"] = xp.astype(unstable, flag)
+        info["clip_end"] = xp.astype(clip_end & ~unstable, flag)
+        info["track/clip"] = xp.astype(self.clip, flag)
+        info["track/segment"] = xp.astype(self.segment, flag)
+        info["track/failed"] = xp.astype(terminated & ~(clip_end & ~unstable), flag)
         return obs, reward, terminated, truncated, info
 
-    def _explicit_wrench(self) -> np.ndarray:
+    def _explicit_wrench(self) -> Any:
         """World-frame (force, torque about the center of mass) [N, M, 6] of the explicit residual forces."""
         phys, cfg = self.physics, self.cfg
         action = self._residual.reshape(self.num_envs, -1, 6)
@@ -398,7 +469,7 @@ class ImitationVecEnv:
         point = phys.xpos[:, self.explicit_ids] + frames.rotate(quat, action[..., :3] * cfg.contact_point_scale)
         force = frames.rotate(quat, action[..., 3:] * cfg.residual_force_scale)
         torque = frames.cross(point - phys.xipos[:, self.explicit_ids], force)
-        return np.concatenate([force, torque], axis=-1)
+        return self.xp.concat([force, torque], axis=-1)
 
     def _stable_pd_substep(self, i: int, data: mujoco.MjData) -> None:
         """Stable PD torques added to the residual forces already in ``qfrc_applied`` (per substep)."""
@@ -406,24 +477,24 @@ class ImitationVecEnv:
         data.qfrc_applied[:] = self.physics.qfrc_applied[i]
         data.qfrc_applied[6:] += stable_pd_torque(self.model, data, self._target[i], h.kp, h.kd, h.torque_limit)
 
-    def _fallen(self, f: np.ndarray | None = None) -> np.ndarray:
+    def _fallen(self, f: Any = None) -> Any:
         """A non-foot body on the floor where the reference (rows ``f``, by default those of the current
         frames) holds that bone clear of it."""
         f = self.ref.index(self.t, self.clip)[0] if f is None else f
         touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
         clear = self.ref.bone_low[f][:, self.fall_joints] > self.cfg.contact_allowance
-        return (touching & clear).any(axis=1)
+        return self.xp.any(touching & clear, axis=1)
 
     # -- features ---------------------------------------------------------------------------------------
-    def observe(self) -> np.ndarray:
+    def observe(self) -> Any:
         """Observations [N, obs_dim] of the current states."""
         return self._observation()
 
-    def _observation(self, rows: np.ndarray | slice = slice(None), sim: SimState | None = None) -> np.ndarray:
+    def _observation(self, rows: Any = slice(None), sim: SimState | None = None) -> Any:
         sim = SimState.of(self.physics, rows) if sim is None else sim
         if self.tracking:
             return self._tracking_observation(rows, sim)
-        ref = self.ref
+        ref, xp = self.ref, self.xp
         f_next, shift = ref.index(self.t[rows] + 1, self.clip[rows])
         rq = ref.qpos[f_next]
         dheading = ref.heading[f_next] - sim.heading
@@ -431,15 +502,19 @@ class ImitationVecEnv:
             *sim.features(),
             rq[:, 7:] - sim.qpos[:, 7:], rq[:, 2:3], ref.root_tilt[f_next],
             frames.turn(rq[:, :3] + shift - sim.qpos[:, :3], sim.cos, sim.sin),
-            ref.root_lin_vel[f_next], ref.qvel[f_next, 3:6], np.sin(dheading)[:, None], np.cos(dheading)[:, None],
+            ref.root_lin_vel[f_next], ref.qvel[f_next, 3:6], xp.sin(dheading)[:, None], xp.cos(dheading)[:, None],
         ]
         if self.cfg.phase_obs:
             parts.append(self._phase[f_next])
-        return np.concatenate(parts, axis=1, dtype=np.float32)
+        return self._float32(parts)
 
-    def _tracking_observation(self, rows: np.ndarray | slice, sim: SimState) -> np.ndarray:
+    def _float32(self, parts: list[Any]) -> Any:
+        """The observation parts [n, ...] side by side, as float32."""
+        return self.xp.astype(self.xp.concat(parts, axis=1), self.xp.float32)
+
+    def _tracking_observation(self, rows: Any, sim: SimState) -> Any:
         """Simulated state and offsets to the next reference frames ``future_frames``, heading frame."""
-        ref, phys = self.ref, self.physics
+        ref, phys, xp = self.ref, self.physics, self.xp
         n = len(sim.qpos)
         pos, quat = phys.xpos[rows][:, self.bodies], phys.xquat[rows][:, self.bodies]
         vel = body_velocities(phys, self.bodies, int(self.body_ids[0]), rows)
@@ -447,17 +522,17 @@ class ImitationVecEnv:
         cos, sin = sim.cos[:, None, None], sim.sin[:, None, None]
         offset_pos = frames.turn(ref.body_pos[f] + shift[:, :, None] - pos[:, None], cos, sin)
         offset_rot = frames.conj_mul(quat[:, None], ref.body_quat[f])
-        offset_rot *= np.where(offset_rot[..., :1] < 0, -1.0, 1.0)
+        offset_rot = offset_rot * frames.positive_w(offset_rot)
         offset_vel = frames.turn(ref.body_vel[f] - vel[:, None], cos, sin)
         parts = [
             *sim.features(),
             frames.turn(pos[:, 1:] - pos[:, :1], cos[:, 0], sin[:, 0]).reshape(n, -1),
             frames.turn(vel, cos[:, 0], sin[:, 0]).reshape(n, -1),
-            np.concatenate([offset_pos, offset_rot, offset_vel], axis=-1).reshape(n, -1),
+            xp.concat([offset_pos, offset_rot, offset_vel], axis=-1).reshape(n, -1),
         ]
-        return np.concatenate(parts, axis=1, dtype=np.float32)
+        return self._float32(parts)
 
-    def _reward(self, sim: SimState, f: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def _reward(self, sim: SimState, f: Any, shift: Any) -> tuple[Any, dict[str, Any]]:
         """Reward and info of every world at reference rows ``f`` (root offsets ``shift``)."""
         ref, k, phys = self.ref, self.cfg.reward, self.physics
         qpos, qvel = sim.qpos, sim.qvel
@@ -490,12 +565,13 @@ class ImitationVecEnv:
         info.update(self._residual_magnitudes())
         return reward, info
 
-    def _residual_magnitudes(self) -> dict[str, np.ndarray]:
+    def _residual_magnitudes(self) -> dict[str, Any]:
         """Residual force (N) and torque (N m) per world: the root wrench (implicit), or the sum over bodies of
         the forces and of their torques about the root (explicit)."""
-        n, scale = self.num_envs, self.cfg.residual_force_scale
+        n, scale, xp = self.num_envs, self.cfg.residual_force_scale, self.xp
         if self.cfg.rfc == "none":
-            return {"residual_force": np.zeros(n), "residual_torque": np.zeros(n)}
+            zeros = xp.zeros(n, dtype=self.dtype, device=frames.device(self.t))
+            return {"residual_force": zeros, "residual_torque": zeros}
         if self.cfg.rfc == "implicit":
             return {"residual_force": norm(self._residual[:, :3]) * scale,
                     "residual_torque": norm(self._residual[:, 3:6]) * scale}
@@ -505,18 +581,15 @@ class ImitationVecEnv:
         about_root = wrench[..., 3:] + frames.cross(lever, wrench[..., :3])
         return {"residual_force": norm(wrench[..., :3]).sum(-1), "residual_torque": norm(about_root).sum(-1)}
 
-    def body_positions(self, i: int = 0) -> np.ndarray:
-        return self.physics.xpos[i, self.body_ids].copy()
+    def body_positions(self, i: int = 0) -> Any:
+        return self.xp.asarray(self.physics.xpos[i, self.body_ids], copy=True)
 
-    def reference_positions(self, i: int = 0) -> np.ndarray:
+    def reference_positions(self, i: int = 0) -> Any:
         f, shift = self.ref.index(self.t[i:i + 1], self.clip[i:i + 1])
         return self.ref.body_pos[f[0]] + shift[0]
 
-    def reference_qpos(self, i: int = 0) -> np.ndarray:
-        f, shift = self.ref.index(self.t[i:i + 1], self.clip[i:i + 1])
-        q = self.ref.qpos[f[0]].copy()
-        q[:3] += shift[0]
-        return q
+    def reference_qpos(self, i: int = 0) -> Any:
+        return self._start_state(self.t[i:i + 1], self.clip[i:i + 1])[0][0]
 
     def close(self) -> None:
         pass

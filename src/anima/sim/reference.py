@@ -13,10 +13,12 @@ displacement of each completed cycle carried over (the heading is assumed to ret
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import mujoco
 import numpy as np
+from array_api_compat import device
 
 from anima.humanoid import ground, motion_to_qpos, qpos_to_qvel
 from anima.motion.motion import Motion
@@ -61,21 +63,29 @@ class Reference:
     def cyclic(self, value: bool) -> None:
         self.clip_cyclic[:] = value
 
-    def index(self, t: np.ndarray, clip: np.ndarray | int = 0) -> tuple[np.ndarray, np.ndarray]:
+    def index(self, t: Any, clip: Any = 0) -> tuple[Any, Any]:
         """Rows into the arrays for episode times ``t`` of clips ``clip`` (broadcast together), and root
-        offsets [..., 3] to add to world positions (non-zero only for cyclic clips past their first cycle)."""
-        t = np.asarray(t)
-        clip = np.broadcast_to(np.asarray(clip), t.shape)
+        offsets [..., 3] to add to world positions (non-zero only for cyclic clips past their first cycle).
+        In the namespace of the arrays (numpy, or torch after :meth:`on`), without a branch on the data:
+        a non-cyclic clip's offset is 0 times its displacement, which adds to positions as exactly 0."""
+        xp, where = frames.namespace(self.qpos), device(self.qpos)
+        t = xp.asarray(t, device=where)
+        clip = xp.broadcast_to(xp.asarray(clip, device=where), t.shape)
         start, length = self.clip_start[clip], self.clip_frames[clip]
-        cyclic = self.clip_cyclic[clip]
-        if not cyclic.any():
-            return start + np.minimum(t, length - 1), np.zeros((*t.shape, 3))
-        period = length - 1
-        cycles, f = np.divmod(t, period)
-        shift = self.qpos[start + period, :3] - self.qpos[start, :3]
+        period = xp.maximum(length - 1, 1)  # a one-frame clip's displacement below is 0
+        cycles, f = t // period, t % period
+        shift = self.qpos[start + length - 1, :3] - self.qpos[start, :3]
         shift[..., 2] = 0.0
-        rows = np.where(cyclic, start + f, start + np.minimum(t, length - 1))
-        return rows, np.where(cyclic, cycles, 0)[..., None] * shift
+        cyclic = self.clip_cyclic[clip]
+        rows = xp.where(cyclic, start + f, start + xp.minimum(t, length - 1))
+        return rows, xp.where(cyclic, cycles, 0)[..., None] * shift
+
+    def on(self, like: Any) -> Reference:
+        """This reference with every array in the namespace and on the device of ``like`` (the physics'
+        torch tensors), floats in its dtype: moved once at construction, read every step."""
+        arrays = {f.name: frames.moved(getattr(self, f.name), like) for f in fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray)}
+        return replace(self, **arrays)
 
     def local_frame(self, rows: np.ndarray, clip: np.ndarray | int = 0) -> np.ndarray:
         """Frame numbers within their clips of ``rows``."""

@@ -26,10 +26,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from array_api_compat import device
 
 from anima.config import option
+from anima.sim.frames import namespace
 
 
 @dataclass(frozen=True)
@@ -57,56 +60,68 @@ class RewardConfig:
     foot_pose_weight: float = option(0.2, "per-body factor c_b on foot rotation errors")
 
 
-# Every term broadcasts over leading (batch) dimensions and returns an array of rewards in (0, 1].
-def pose_reward(angle_err: np.ndarray, body_weight: np.ndarray, k: float) -> np.ndarray:
+# Every term broadcasts over leading (batch) dimensions and returns an array of rewards in (0, 1], in the
+# namespace of its arguments (numpy arrays, or torch tensors on the env's device path).
+def pose_reward(angle_err: Any, body_weight: Any, k: float) -> Any:
     """``angle_err`` [..., B] rotation angles (rad) of the local body rotations."""
-    return np.exp(-k * np.add.reduce((body_weight * angle_err) ** 2, axis=-1))
+    xp = namespace(angle_err)
+    return xp.exp(-k * xp.sum((body_weight * angle_err) ** 2, axis=-1))
 
 
-def velocity_reward(qvel_err: np.ndarray, k: float) -> np.ndarray:
-    return np.exp(-k * np.add.reduce(qvel_err * qvel_err, axis=-1))
+def velocity_reward(qvel_err: Any, k: float) -> Any:
+    xp = namespace(qvel_err)
+    return xp.exp(-k * xp.sum(qvel_err * qvel_err, axis=-1))
 
 
-def end_effector_reward(ee_err: np.ndarray, k: float) -> np.ndarray:
+def end_effector_reward(ee_err: Any, k: float) -> Any:
     """``ee_err`` [..., E, 3] position errors (m)."""
-    return np.exp(-k * np.add.reduce(ee_err * ee_err, axis=(-2, -1)))
+    xp = namespace(ee_err)
+    return xp.exp(-k * xp.sum(ee_err * ee_err, axis=(-2, -1)))
 
 
-def root_pose_reward(height_err: np.ndarray, tilt_angle_err: np.ndarray, k_height: float,
-                     k_quat: float) -> np.ndarray:
-    return np.exp(-k_height * height_err**2 - k_quat * tilt_angle_err**2)
+def root_pose_reward(height_err: Any, tilt_angle_err: Any, k_height: float, k_quat: float) -> Any:
+    return namespace(height_err).exp(-k_height * height_err**2 - k_quat * tilt_angle_err**2)
 
 
-def root_position_reward(pos_err: np.ndarray, k: float) -> np.ndarray:
+def root_position_reward(pos_err: Any, k: float) -> Any:
     """``pos_err`` [..., 3] global root position error (m)."""
-    return np.exp(-k * np.add.reduce(pos_err * pos_err, axis=-1))
+    xp = namespace(pos_err)
+    return xp.exp(-k * xp.sum(pos_err * pos_err, axis=-1))
 
 
-def root_velocity_reward(lin_err: np.ndarray, ang_err: np.ndarray, k_lin: float, k_ang: float) -> np.ndarray:
-    lin, ang = np.add.reduce(lin_err * lin_err, axis=-1), np.add.reduce(ang_err * ang_err, axis=-1)
-    return np.exp(-k_lin * lin - k_ang * ang)
+def root_velocity_reward(lin_err: Any, ang_err: Any, k_lin: float, k_ang: float) -> Any:
+    xp = namespace(lin_err)
+    lin, ang = xp.sum(lin_err * lin_err, axis=-1), xp.sum(ang_err * ang_err, axis=-1)
+    return xp.exp(-k_lin * lin - k_ang * ang)
 
 
-def residual_reward(residual_action: np.ndarray, k: float) -> np.ndarray:
-    return np.exp(-k * np.add.reduce(residual_action * residual_action, axis=-1))
+def residual_reward(residual_action: Any, k: float) -> Any:
+    xp = namespace(residual_action)
+    return xp.exp(-k * xp.sum(residual_action * residual_action, axis=-1))
 
 
 class WeightedMean:
     """The weighted mean of the reward terms ``names`` that have a positive weight, summed in that order:
-    an accumulation over the stacked terms, the same additions as a loop over them in three array
+    a cumulative sum over the stacked terms, the same additions as a loop over them in three array
     operations, with the names, weights and their total fixed once."""
 
     def __init__(self, names: Sequence[str], weights: dict[str, float]):
         self.names = [name for name in names if weights.get(name, 0.0) > 0]
         self.weights = np.array([weights[name] for name in self.names])
         self.total = max(sum(weights[name] for name in self.names), 1e-12)
+        self._device_weights: dict[tuple, Any] = {}  # the weights per (dtype, device): sent to a device once
 
-    def __call__(self, terms: dict[str, np.ndarray]) -> np.ndarray:
+    def __call__(self, terms: dict[str, Any]) -> Any:
         if not self.names:
             return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
-        stacked = np.array([terms[name] for name in self.names])
-        scale = self.weights.astype(np.result_type(stacked, 1.0), copy=False)
-        return np.add.accumulate(stacked * scale.reshape(-1, *(1,) * (stacked.ndim - 1)), axis=0)[-1] / self.total
+        first = terms[self.names[0]]
+        xp = namespace(first)
+        stacked = xp.stack([terms[name] for name in self.names])
+        key = (stacked.dtype, device(stacked))
+        if key not in self._device_weights:
+            self._device_weights[key] = xp.asarray(self.weights, dtype=stacked.dtype, device=key[1])
+        scale = xp.reshape(self._device_weights[key], (-1, *(1,) * (stacked.ndim - 1)))
+        return xp.cumulative_sum(stacked * scale, axis=0)[-1] / self.total
 
 
 def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:

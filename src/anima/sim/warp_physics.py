@@ -195,6 +195,21 @@ class WarpPhysics:
             self.qvel[ids] = qvel
         self.refresh(ids)
 
+    def reset_where(self, mask: Any, qpos: Any, qvel: Any) -> None:
+        """Put the worlds where ``mask`` (a torch bool tensor [N] on the device; ``arrays="torch"``) at
+        their rows of ``qpos`` [N, nq] and ``qvel`` [N, nv], with zero inputs and a fresh warmstart, the
+        other worlds untouched: the env's device-path resets, with no copy to the host."""
+        import torch
+
+        if self.arrays != "torch":
+            raise ValueError("WarpPhysics.reset_where needs arrays='torch' (numpy arrays: set_state)")
+        with wp.ScopedDevice(self.device):
+            mjw.reset_data(self.warp_model, self.warp_data, reset=wp.from_torch(mask.contiguous(), dtype=wp.bool))
+        keep = mask[:, None]
+        self.qpos.copy_(torch.where(keep, qpos.to(self.qpos.dtype), self.qpos))
+        self.qvel.copy_(torch.where(keep, qvel.to(self.qvel.dtype), self.qvel))
+        self.refresh()
+
     def refresh(self, ids: np.ndarray | None = None) -> None:
         """Recompute derived arrays after a direct write to the state. All worlds are recomputed (Warp's
         kernels run over all of them); the derived stage depends on the state alone, so the others keep
