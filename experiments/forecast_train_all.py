@@ -9,9 +9,10 @@ set so the stage fits its budget (the learning-rate schedule then ends where the
 unfinished stage from its last epoch checkpoint and skips finished ones. The budgets add up to the issue's
 1.5 h of CPU; ``--scale`` multiplies them.
 
-Recipe (issue 11): the CVAE with the authors' non-residual (300, 200) decoder; on HumanEva-I with beta_vae = 0.1
-(chosen on validation over the authors' 0.01, docs/results/forecast.md: at equal epochs its prior samples were
-both less scattered and more accurate, with the posterior KL still ~45 nats); DLow and DSF samplers 256 wide
+Recipe (issue 11): the CVAE with the authors' non-residual (300, 200) decoder and their beta_vae = 0.01 on both
+datasets (0.1 looked better on HumanEva-I after 20 validation epochs, but over the full 367-epoch stage its
+posterior collapsed on validation: KL 1.5 nats, 2 active dimensions, prior APD 0.82, failing issue 11's check;
+docs/results/forecast.md); DLow and DSF samplers 256 wide
 with unscaled heads at lr 2e-4, lambda_d = 50 (the thesis weight). Every choice is made on the validation
 split carved out of the training sequences (``anima.forecast.data.carve_validation``): each run keeps its
 lowest-validation-loss epoch as ``best.pt``. ``--ship`` then copies a stage's ``best.pt`` (float16, no
@@ -43,7 +44,7 @@ RUNS = Path("runs/forecast")
 # (dataset, model, budget minutes, config overrides, run name); "epochs" in the overrides skips the
 # timing trial and fixes the epoch count.
 STAGES = [
-    ("humaneva", "cvae", 20.0, {"dec_mlp": (300, 200), "residual": False, "beta_vae": 0.1}, "humaneva_cvae"),
+    ("humaneva", "cvae", 20.0, {"dec_mlp": (300, 200), "residual": False}, "humaneva_cvae"),
     ("humaneva", "dlow", 20.0, {}, "humaneva_dlow"),
     ("humaneva", "dsf", 12.0, {}, "humaneva_dsf"),
     ("cmu", "cvae", 15.0, {"dec_mlp": (300, 200), "residual": False}, "cmu_cvae"),
