@@ -23,6 +23,7 @@ samples before the policy has changed at all). Values are recomputed likewise.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import random
 import time
@@ -264,8 +265,11 @@ def _flatten(data: Any, structured: bool) -> Any:
 
 
 def _to_torch(tree: Any) -> Any:
+    """Tensors of a tree of arrays; tensors (a device-path rollout's, on its device) stay as they are."""
     if isinstance(tree, dict):
         return {k: _to_torch(v) for k, v in tree.items()}
+    if isinstance(tree, torch.Tensor):
+        return tree
     return torch.from_numpy(np.ascontiguousarray(tree))
 
 
@@ -284,7 +288,7 @@ def batched_value(policy: Policy, obs: Any, chunk: int = 8192) -> np.ndarray:
     structured = bool(getattr(policy, "structured", False))
     if not structured and not isinstance(obs, torch.Tensor | dict):
         obs = _to_torch(obs)
-    out = [policy.value(take(obs, slice(s, s + chunk))).float().numpy() for s in range(0, n, chunk)]
+    out = [policy.value(take(obs, slice(s, s + chunk))).float().cpu().numpy() for s in range(0, n, chunk)]
     return np.concatenate(out)
 
 
@@ -340,16 +344,18 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
         ro.rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda
     )
     actions = _flatten(ro.actions, structured)
-    sampled_log_probs = torch.from_numpy(ro.log_probs.reshape(-1))
     with update_autocast(cfg):
         log_probs = batched_log_prob(policy, obs, actions)
+    # GAE ran on the host; its results go where the observations are (a device-path rollout's device)
+    on_device = functools.partial(torch.as_tensor, device=log_probs.device)
+    sampled_log_probs = on_device(ro.log_probs.reshape(-1))
     batch = Batch(
         obs=obs,
         actions=actions,
         log_probs=log_probs,
-        advantages=torch.from_numpy(adv.reshape(-1)),
-        returns=torch.from_numpy(ret.reshape(-1)),
-        values=torch.from_numpy(values.reshape(-1).astype(np.float32)),
+        advantages=on_device(adv.reshape(-1)),
+        returns=on_device(ret.reshape(-1)),
+        values=on_device(values.reshape(-1).astype(np.float32)),
     )
     stats = {
         "losses/explained_variance": explained_variance(values.reshape(-1), ret.reshape(-1)),

@@ -269,6 +269,7 @@ class EnvRunner:
         self.mean_info_prefixes = tuple(mean_info_prefixes)
         self.bounds = _action_bounds(self.env.action_space) if clip_actions else None
         self.last_info_keys = tuple(getattr(self.env, "episode_info_keys", ()))
+        self.device = getattr(self.env, "array_device", None)  # a torch device: the env's arrays live there
         self.obs: Any = None
         self._new_stats()
 
@@ -279,10 +280,14 @@ class EnvRunner:
         self._sums: dict[str, np.ndarray] = {}
         self._last: dict[str, np.ndarray] = {}
 
-    def _reset(self, i: int, seed: int | None) -> Any:
+    def _clear(self, i: int) -> None:
+        """Zero env ``i``'s episode statistics (its episode ended)."""
         self._ret[i] = self._len[i] = 0.0
         for arr in (*self._flags.values(), *self._sums.values()):
             arr[i] = 0.0
+
+    def _reset(self, i: int, seed: int | None) -> Any:
+        self._clear(i)
         return self.env.reset_one(i, seed)
 
     def _reset_all(self, iteration: int) -> None:
@@ -299,12 +304,14 @@ class EnvRunner:
     def collect(self, policy: Policy, iteration: int, horizon: int, env_state: Any = None) -> Rollout:
         """Run ``horizon`` steps in every env with ``policy`` and return them as a :class:`Rollout`;
         ``env_state`` (the learner's, see the module docstring) goes to the env first."""
-        structured = bool(getattr(policy, "structured", False))
         if env_state is not None:
             self.env.set_learner_state(env_state)
+        if self.device is not None:
+            return self._collect_on_device(policy, iteration, horizon)
+        structured = bool(getattr(policy, "structured", False))
         if self.obs is None or self.reset_every_iteration:
             self._reset_all(iteration)
-        gen = torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
+        gen = self._noise_generator(iteration)
         n = self.num_envs
         obs_t, act_t = [], []
         logp = np.zeros((horizon, n), np.float32)
@@ -325,26 +332,13 @@ class EnvRunner:
             step_actions = np.clip(actions, *self.bounds) if self.bounds is not None else actions
             nxt, r, te, tr, info = self.env.step_batch(step_actions)
             r = np.asarray(r, np.float64)
-            te, tr = np.asarray(te, bool).copy(), np.asarray(tr, bool).copy()
             unstable = np.nan_to_num(np.asarray(info.get(self.unstable_key, np.zeros(n)), float)) > 0
             finite = np.isfinite(r) & np.array([all_finite(x) for x in nxt]) if isinstance(nxt, list) else (
                 np.isfinite(r) & np.isfinite(np.asarray(nxt)).reshape(n, -1).all(axis=1))
-            bad = unstable | ~finite
-            self._flags["sim_unstable"][unstable] = 1.0
-            self._flags["nan_guard"][~unstable & ~finite] = 1.0
-            r = np.where(np.isfinite(r), r, 0.0)
-            te |= bad
-            tr &= ~bad
-            rew[t], term[t], trunc[t] = r, te, tr
-            self._ret += r
-            self._len += 1.0
-            for key, v in info.items():
-                if key.startswith(self.mean_info_prefixes):
-                    self._sums.setdefault(key, np.zeros(n))[:] += np.nan_to_num(np.asarray(v, float))
-            for key in self.last_info_keys:
-                self._last[key] = np.asarray(info[key], float)
-            for i in np.flatnonzero(te | tr):
-                if tr[i] and not te[i]:
+            rew[t], term[t], trunc[t] = self._account(r, np.asarray(te, bool), np.asarray(tr, bool), unstable,
+                                                      finite, info)
+            for i in np.flatnonzero(term[t] | trunc[t]):
+                if trunc[t, i] and not term[t, i]:
                     final_obs.append(nxt[i].copy() if isinstance(nxt, np.ndarray) else nxt[i])
                     final_index.append((t, i))
                 episodes.append(self._finish(i))
@@ -365,6 +359,91 @@ class EnvRunner:
             last_obs=last,
             final_obs=fin,
             final_index=np.asarray(final_index, np.int64).reshape(-1, 2),
+            episodes=episodes,
+        )
+
+    def _noise_generator(self, iteration: int) -> torch.Generator:
+        return torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
+
+    def _account(self, r: np.ndarray, te: np.ndarray, tr: np.ndarray, unstable: np.ndarray, finite: np.ndarray,
+                 info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step's episode statistics (the NaN guard, returns, lengths, info sums and last values);
+        returns the step's (rewards, terminated, truncated) after the guard."""
+        bad = unstable | ~finite
+        self._flags["sim_unstable"][unstable] = 1.0
+        self._flags["nan_guard"][~unstable & ~finite] = 1.0
+        r = np.where(np.isfinite(r), r, 0.0)
+        te, tr = te | bad, tr & ~bad
+        self._ret += r
+        self._len += 1.0
+        for key, v in info.items():
+            if key.startswith(self.mean_info_prefixes):
+                self._sums.setdefault(key, np.zeros(self.num_envs))[:] += np.nan_to_num(np.asarray(v, float))
+        for key in self.last_info_keys:
+            self._last[key] = np.asarray(info[key], float)
+        return r, te, tr
+
+    def _collect_on_device(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
+        """The rollout of an env whose arrays are torch tensors on a device (``array_device``): the
+        observations, actions, rewards and flags stay on it, resets happen there (``reset_done``), and the
+        step's scalars come to the host once, after the last step, where the episode statistics are
+        counted as :meth:`collect` counts them. The Rollout's ``obs``/``actions``/``last_obs``/``final_obs``
+        are tensors on the device; rewards, flags and log-probabilities are numpy (GAE runs on the host)."""
+        device, n = self.device, self.num_envs
+        if getattr(policy, "structured", False):
+            raise ValueError("an env with device arrays needs a flat policy (observations [N, D])")
+        if device.type != "cpu":
+            raise NotImplementedError(
+                f"the env's arrays are on {device}: Policy.act returns numpy arrays (anima.rl.policies), so a "
+                "policy step on that device would copy to the host; not done, run the device path on the CPU")
+        if self.obs is None or self.reset_every_iteration:
+            self._new_stats()
+            self.obs = self.env.reset_done(torch.ones(n, dtype=torch.bool, device=device),
+                                           seed=_seed_int(self.seed, iteration, self.worker_id))
+        gen = self._noise_generator(iteration)
+        bounds = tuple(torch.as_tensor(b, device=device) for b in self.bounds) if self.bounds is not None else None
+        steps: dict[str, list[torch.Tensor]] = {}
+        for _ in range(horizon):
+            actions, lp = (torch.as_tensor(x, device=device) for x in policy.act(self.obs, generator=gen))
+            nxt, r, te, tr, info = self.env.step_batch(torch.clamp(actions, *bounds) if bounds else actions)
+            unstable = torch.nan_to_num(info[self.unstable_key]) > 0
+            finite = torch.isfinite(r) & torch.isfinite(nxt).all(1)
+            per_step = {"obs": self.obs, "actions": actions, "log_prob": lp, "reward": r, "terminated": te,
+                        "truncated": tr, "unstable": unstable, "finite": finite, "next_obs": nxt,
+                        **{f"info:{k}": v for k, v in info.items()
+                           if k.startswith(self.mean_info_prefixes) or k in self.last_info_keys}}
+            for key, value in per_step.items():
+                steps.setdefault(key, []).append(value)
+            self.obs = self.env.reset_done(te | tr | unstable | ~finite)
+        stacked = {key: torch.stack(values) for key, values in steps.items()}
+        bad_actions = ~torch.isfinite(stacked["actions"]).reshape(horizon, -1).all(1)
+        host = {key: value.cpu().numpy() for key, value in stacked.items() if key not in ("obs", "actions", "next_obs")}
+        if bad_actions.any():
+            raise FloatingPointError(f"policy produced non-finite actions (iteration {iteration}, step "
+                                     f"{int(bad_actions.nonzero()[0, 0])}): training diverged")
+        rew = np.zeros((horizon, n), np.float32)
+        term, trunc = np.zeros((horizon, n), bool), np.zeros((horizon, n), bool)
+        episodes = []
+        for t in range(horizon):
+            info = {key[5:]: host[key][t] for key in host if key.startswith("info:")}
+            rew[t], term[t], trunc[t] = self._account(host["reward"][t].astype(np.float64), host["terminated"][t],
+                                                      host["truncated"][t], host["unstable"][t], host["finite"][t],
+                                                      info)
+            for i in np.flatnonzero(term[t] | trunc[t]):
+                episodes.append(self._finish(i))
+                self._clear(i)
+        final_index = np.argwhere(trunc & ~term)
+        rows = torch.as_tensor(final_index, device=device)
+        return Rollout(
+            obs=stacked["obs"],
+            actions=stacked["actions"],
+            log_probs=host["log_prob"].astype(np.float32),
+            rewards=rew,
+            terminated=term,
+            truncated=trunc,
+            last_obs=self.obs,
+            final_obs=stacked["next_obs"][rows[:, 0], rows[:, 1]],
+            final_index=final_index.astype(np.int64).reshape(-1, 2),
             episodes=episodes,
         )
 
