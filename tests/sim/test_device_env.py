@@ -9,10 +9,14 @@ steps (a real physics for resets and training). The Warp backend's own device pa
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import torch
 
+from anima.rl.ppo import PPOConfig, PPOTrainer
+from anima.rl.rollout import BatchedEnvFn
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import DERIVED_FIELDS, STATE_FIELDS, BatchPhysics
 
@@ -59,7 +63,8 @@ class TorchOfC:
         self.read()
 
 
-def torch_env(cfg: ImitationConfig, source: BatchPhysics | None, motions=None) -> ImitationVecEnv:
+def torch_env(cfg: ImitationConfig, source: BatchPhysics | None, motions=None,
+              num_envs: int = WORLDS) -> ImitationVecEnv:
     """The env on torch tensors over ``source`` (replayed), or over its own C backend (``source`` None)."""
 
     class TorchEnv(ImitationVecEnv):
@@ -68,7 +73,7 @@ def torch_env(cfg: ImitationConfig, source: BatchPhysics | None, motions=None) -
             return TorchOfC(BatchPhysics(self.model, num_envs, velocities=self.tracking) if own else source,
                             replay=not own)
 
-    return TorchEnv(cfg, WORLDS if source is None else source.num_worlds, motions)
+    return TorchEnv(cfg, num_envs if source is None else source.num_worlds, motions)
 
 
 CASES = {
@@ -155,3 +160,17 @@ def test_device_resets_start_the_chosen_worlds_at_reference_frames():
     again.reset_done(done, seed=5)
     assert torch.equal(again.t, env.t) and torch.equal(again.clip, env.clip)  # the seed fixes the draws
 
+
+
+def test_a_ppo_iteration_runs_on_the_device_path(tmp_path):
+    """The trainer on the env's device path: rollout tensors, resets on the device, update, checkpoint."""
+    cfg = PPOConfig(iterations=1, steps_per_iteration=16, num_workers=1, envs_per_worker=2, minibatch_size=8,
+                    epochs=1, hidden=(16,), value_hidden=(16,), tensorboard=False)
+    env_fn = BatchedEnvFn(functools.partial(torch_env, ImitationConfig(), None, None))
+    trainer = PPOTrainer(cfg, env_fn, run_dir=tmp_path)
+    try:
+        assert trainer.sampler.runner.device == torch.device("cpu")
+        metrics = trainer.iterate()
+    finally:
+        trainer.close()
+    assert metrics["env_steps"] == 16 and np.isfinite(metrics["losses/policy_loss"])
