@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from anima.atomic import atomic_write_text
 from anima.errors import ConfigError
 
 C = TypeVar("C")
@@ -134,6 +135,18 @@ def load_yaml(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a config file must hold a mapping of option: value")
     return data
+
+
+def saved_config(path: Path) -> dict[str, Any]:
+    """A run's saved settings (``load_yaml``), or ``{}`` when the run has none yet."""
+    return load_yaml(path) if Path(path).is_file() else {}
+
+
+def save_config(path: Path, cfg: Any) -> None:
+    """Write ``cfg`` as YAML atomically (a run's own settings, which ``--resume`` reads back)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
 
 
 def config_from_args(cls: type[C], args: argparse.Namespace, extra: dict[str, Any] | None = None) -> C:

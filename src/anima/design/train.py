@@ -34,9 +34,8 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
-from anima.config import config_from_dict, config_to_dict
+from anima.config import config_from_dict, config_to_dict, load_yaml, save_config, saved_config
 from anima.design.config import DesignConfig
 from anima.design.envs import EXECUTION, DesignEnv, get_spec
 from anima.design.graph import Design, random_design
@@ -162,10 +161,9 @@ def _train_ppo(cfg: DesignConfig, run_dir: Path, resume: bool, progress_fn: Call
 
 
 def _check_resume(run_dir: Path, cfg: DesignConfig) -> None:
-    path = run_dir / "design.yaml"
-    if not path.is_file():
+    saved = saved_config(run_dir / "design.yaml")
+    if not saved:
         return
-    saved = yaml.safe_load(path.read_text()) or {}
     now = config_to_dict(cfg)
     changed = sorted(k for k in now if k not in RESUMABLE and saved.get(k) != now[k])
     if changed:
@@ -177,7 +175,7 @@ def read_run_config(run_dir: Path) -> DesignConfig:
     path = Path(run_dir) / "design.yaml"
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir}: no design.yaml (not a design run)")
-    return config_from_dict(DesignConfig, yaml.safe_load(path.read_text()) or {})
+    return config_from_dict(DesignConfig, load_yaml(path))
 
 
 def _write_final(run_dir: Path, cfg: DesignConfig, design: Design, extra: dict[str, Any]) -> None:
@@ -192,13 +190,11 @@ def _write_final(run_dir: Path, cfg: DesignConfig, design: Design, extra: dict[s
 def train_design(cfg: DesignConfig, run_dir: str | Path, resume: bool = False,
                  progress_fn: Callable[[int, dict], Any] | None = None) -> dict[str, Any]:
     """Train ``cfg.method`` into ``run_dir``; returns the summary (also written to ``summary.json``)."""
-    from anima.atomic import atomic_write_text
-
     run_dir = Path(run_dir)
     if resume:
         _check_resume(run_dir, cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run_dir / "design.yaml", yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
+    save_config(run_dir / "design.yaml", cfg)
     if cfg.method == "random-search":
         return _train_random_search(cfg, run_dir, resume, progress_fn)
     trainer = _train_ppo(cfg, run_dir, resume, progress_fn, cfg.ppo_config(), None, {})

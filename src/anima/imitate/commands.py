@@ -13,13 +13,13 @@ from pathlib import Path
 
 
 def _imitate(args: argparse.Namespace) -> int:
-    from anima.config import config_from_args
+    from anima.config import config_from_args, saved_config
     from anima.imitate.config import ImitateConfig, portable_clip
-    from anima.imitate.runs import read_run_config
+    from anima.imitate.runs import CONFIG_FILE
     from anima.imitate.train import train_imitation
 
     run = Path(args.out)
-    extra = read_run_config(run) if args.resume else {}
+    extra = saved_config(run / CONFIG_FILE) if args.resume else {}
     if args.clip:
         extra["clip"] = portable_clip(str(Path(args.clip).resolve()))
     if args.minutes is not None and args.iterations is None:

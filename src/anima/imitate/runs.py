@@ -10,12 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
 from anima import checkpoint
-from anima.atomic import atomic_write_text
 from anima.checkpoint import load_checkpoint, load_run_payload, save_checkpoint
-from anima.config import config_from_dict, config_to_dict
+from anima.config import config_from_dict, saved_config
 from anima.errors import CheckpointError
 from anima.imitate.config import ImitateConfig, portable_clip, resolve_clip
 from anima.paths import MOCAP_ASSETS, PRETRAINED
@@ -32,22 +29,12 @@ def shipped_names() -> list[str]:
     return checkpoint.shipped_names(SHIPPED)
 
 
-def save_run_config(run: Path, cfg: ImitateConfig) -> None:
-    run.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run / CONFIG_FILE, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
-
-
-def read_run_config(run: Path) -> dict:
-    path = Path(run) / CONFIG_FILE
-    return yaml.safe_load(path.read_text()) if path.is_file() else {}
-
-
 def load_run(run: str | Path) -> tuple[ImitateConfig, GaussianMLPPolicy, dict]:
     """(config, policy, training state) of a run directory, a checkpoint file or a shipped name."""
     payload, source = load_run_payload(run, CHECKPOINT_FILE, SHIPPED)
     cfg_dict = payload.get("imitate") or payload.get("extra", {}).get("imitate")
     if source == "dir":
-        cfg_dict = read_run_config(Path(run)) or cfg_dict
+        cfg_dict = saved_config(Path(run) / CONFIG_FILE) or cfg_dict
     if not cfg_dict or payload.get("policy_kwargs") is None:
         raise CheckpointError(f"{run}: not an imitation checkpoint")
     return config_from_dict(ImitateConfig, cfg_dict), policy_from_payload(payload, run), payload.get("state", {})
@@ -67,7 +54,7 @@ def export_policy(run: str | Path, out: str | Path) -> Path:
     """A small shippable file (policy weights + normalizer + config, no optimizer) from a run."""
     run = Path(run)
     payload = load_checkpoint(run / CHECKPOINT_FILE)
-    cfg = dict(read_run_config(run) or payload["extra"]["imitate"])
+    cfg = dict(saved_config(run / CONFIG_FILE) or payload["extra"]["imitate"])
     cfg["clip"] = _shipped_copy(cfg["clip"])
     if cfg.get("skeleton"):
         cfg["skeleton"] = _shipped_copy(cfg["skeleton"])

@@ -8,10 +8,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from anima.atomic import atomic_write_text
-from anima.config import config_to_dict
+from anima.config import config_to_dict, save_config
 from anima.imitate.config import ImitateConfig
 from anima.imitate.evaluate import run_episode
-from anima.imitate.runs import save_run_config
+from anima.imitate.runs import CONFIG_FILE
 from anima.metrics.imitation import imitation_success, mpjpe_global_mm, mpjpe_mm
 from anima.rl import PPOTrainer
 from anima.rl.ppo import TrainResult
@@ -40,7 +40,7 @@ def train_imitation(cfg: ImitateConfig, run: str | Path, resume: bool = False,
     run = Path(run)
     env_cfg = cfg.env_config()
     eval_env = ImitationEnv(env_cfg)  # fails fast on a bad clip, before any worker or file exists
-    save_run_config(run, cfg)
+    save_config(run / CONFIG_FILE, cfg)
     trainer = PPOTrainer(cfg.ppo_config(), env_factory(env_cfg), run_dir=run, resume=resume,
                          extra_state={"imitate": config_to_dict(cfg)})
 

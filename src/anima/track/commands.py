@@ -17,13 +17,13 @@ def _absolute(sources: list[str]) -> tuple[str, ...]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from anima.config import config_from_args
+    from anima.config import config_from_args, saved_config
     from anima.track.config import TrackConfig
-    from anima.track.runs import read_run_config
+    from anima.track.runs import CONFIG_FILE
     from anima.track.train import train_tracker
 
     run = Path(args.out)
-    extra = read_run_config(run) if args.resume else {}
+    extra = saved_config(run / CONFIG_FILE) if args.resume else {}
     if args.clips:
         extra["clips"] = _absolute(args.clips)
     if not extra.get("clips"):

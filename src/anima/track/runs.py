@@ -11,12 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-import yaml
 
 from anima import checkpoint
-from anima.atomic import atomic_write_text
 from anima.checkpoint import load_run_payload, save_checkpoint
-from anima.config import config_from_dict, config_to_dict
+from anima.config import config_from_dict
 from anima.errors import CheckpointError
 from anima.paths import PRETRAINED
 from anima.rl import GaussianMLPPolicy
@@ -31,16 +29,6 @@ SHIPPED_FORMAT = "anima.track.policy/1"
 
 def shipped_names() -> list[str]:
     return checkpoint.shipped_names(SHIPPED)
-
-
-def save_run_config(run: Path, cfg: TrackConfig) -> None:
-    run.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run / CONFIG_FILE, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
-
-
-def read_run_config(run: Path) -> dict:
-    path = Path(run) / CONFIG_FILE
-    return yaml.safe_load(path.read_text()) if path.is_file() else {}
 
 
 def load_tracker(run: str | Path) -> tuple[TrackConfig, GaussianMLPPolicy, dict]:

@@ -6,14 +6,14 @@ import functools
 from collections.abc import Callable
 from pathlib import Path
 
-from anima.config import config_to_dict
+from anima.config import config_to_dict, save_config
 from anima.rl import PPOTrainer
 from anima.rl.ppo import TrainResult
 from anima.rl.rollout import BatchedEnvFn
 from anima.sim.imitation import ImitationVecEnv
 from anima.track.config import TrackConfig
 from anima.track.library import Library, load_library
-from anima.track.runs import save_run_config
+from anima.track.runs import CONFIG_FILE
 from anima.track.sampling import HardNegativeSampler
 
 
@@ -30,7 +30,7 @@ def train_tracker(cfg: TrackConfig, run: str | Path, resume: bool = False,
     library = load_training_library(cfg)
     env_cfg = cfg.env_config()
     probe = ImitationVecEnv(env_cfg, 1, library.motions)  # fails fast, before any worker or file exists
-    save_run_config(run, cfg)
+    save_config(run / CONFIG_FILE, cfg)
     env_fn = BatchedEnvFn(functools.partial(ImitationVecEnv, env_cfg, motions=library.motions))
     extra = {"track": config_to_dict(cfg), "library": [str(p) for p in library.paths]}
     trainer = PPOTrainer(cfg.ppo_config(), env_fn, run_dir=run, resume=resume, progress_fn=progress_fn,
