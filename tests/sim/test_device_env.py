@@ -117,16 +117,23 @@ def test_torch_step_math_equals_numpy_on_the_same_states(case):
     assert ended.any()  # the noise made worlds fall: terminations were compared too
 
 
+def count_host_reads(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Patch every torch.Tensor method through which a tensor's values reach the host (Python numbers,
+    numpy arrays, a CPU copy); the list returned collects the names of the calls."""
+    calls: list[str] = []
+    for method in ("cpu", "numpy", "item", "tolist", "__array__", "__bool__", "__float__", "__int__"):
+        original = getattr(torch.Tensor, method)
+        monkeypatch.setattr(torch.Tensor, method,
+                            lambda self, *a, _m=method, _f=original, **k: (calls.append(_m), _f(self, *a, **k))[1])
+    return calls
+
+
 def test_torch_step_copies_nothing_to_the_host(monkeypatch):
     """The env's step and resets on tensors read no tensor back to the host: every way a tensor's
     values reach Python or numpy is counted and must not be called."""
     numpy_env = ImitationVecEnv(ImitationConfig(), WORLDS)
     device_env = torch_env(ImitationConfig(), numpy_env.physics)
-    calls = []
-    for method in ("cpu", "numpy", "item", "tolist", "__array__", "__bool__", "__float__", "__int__"):
-        original = getattr(torch.Tensor, method)
-        monkeypatch.setattr(torch.Tensor, method,
-                            lambda self, *a, _m=method, _f=original, **k: (calls.append(_m), _f(self, *a, **k))[1])
+    calls = count_host_reads(monkeypatch)
     actions = torch.zeros((WORLDS, *device_env.action_space.shape))
     for _ in range(2):
         device_env.step_batch(actions)

@@ -29,6 +29,8 @@ from anima.errors import ConfigError
 from anima.sim.imitation import ImitationConfig, ImitationVecEnv
 from anima.sim.physics import BatchPhysics
 
+from .test_device_env import count_host_reads
+
 _skip_without_warp = pytest.mark.skipif(importlib.util.find_spec("mujoco_warp") is None,
                                         reason="mujoco-warp not installed (pip install 'anima[warp]')")
 
@@ -193,3 +195,35 @@ def test_default_physics_does_not_import_warp():
             "ImitationVecEnv(ImitationConfig(), 1); print(sorted(m for m in sys.modules if 'warp' in m))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+@requires_warp
+def test_warp_env_steps_and_resets_without_host_copies(monkeypatch):
+    """The device path on Warp: every way a tensor's values reach Python or numpy is counted over two
+    steps and a reset of some worlds, and none is called."""
+    import torch
+
+    env = ImitationVecEnv(ImitationConfig(physics="warp"), 2)
+    calls = count_host_reads(monkeypatch)
+    actions = torch.zeros((2, *env.action_space.shape))
+    for _ in range(2):
+        obs, reward, terminated, truncated, _ = env.step_batch(actions)
+    env.reset_done(torch.tensor([True, False]), seed=1)
+    monkeypatch.undo()
+    assert calls == []
+    assert all(x.device == env.physics.qpos.device for x in (obs, reward, terminated, truncated))
+
+
+@requires_warp
+def test_a_ppo_iteration_runs_on_warp(tmp_path):
+    import functools
+
+    from anima.rl.ppo import PPOConfig, PPOTrainer
+    from anima.rl.rollout import BatchedEnvFn
+
+    cfg = PPOConfig(iterations=1, steps_per_iteration=8, num_workers=1, envs_per_worker=2, minibatch_size=8,
+                    epochs=1, hidden=(16,), value_hidden=(16,), tensorboard=False)
+    env_fn = BatchedEnvFn(functools.partial(ImitationVecEnv, ImitationConfig(physics="warp")))
+    result = PPOTrainer(cfg, env_fn, run_dir=tmp_path).train()
+    assert result.state.env_steps == 8 and np.isfinite(result.history[0]["losses/policy_loss"])
+    assert (tmp_path / "checkpoint.pt").is_file()
