@@ -26,10 +26,12 @@ import time
 from pathlib import Path
 
 WIDTH = ["--d-model", "128", "--num-heads", "8", "--ff-dim", "256", "--mlp-hidden", "256,128"]
+# bfloat16 autocast: faster steps where the CPU has AMX (benchmarks/traj_precision.py), validation in float32
+PRECISION = ["--precision", "bfloat16"]
 STAGE1 = ["--epochs", "30", "--lr", "5e-4", "--lr-decay-every", "6", "--variety-samples", "20",
-          "--patience", "4", "--checkpoint-every", "25", *WIDTH]
+          "--patience", "4", "--checkpoint-every", "25", *WIDTH, *PRECISION]
 STAGE2 = ["--epochs", "12", "--lr", "5e-4", "--lr-decay-every", "4", "--agents-per-batch", "128",
-          "--patience", "3", "--checkpoint-every", "25"]
+          "--patience", "3", "--checkpoint-every", "25", *PRECISION]
 BUDGET_S = {1: 2400.0, 2: 1200.0}  # wall-clock per stage at --scale 1 (issue 11: ~1 h of CPU per scene)
 RUNS = Path("runs/traj")
 RESULTS = RUNS / "results"

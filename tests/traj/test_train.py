@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from anima.checkpoint import load_checkpoint
-from anima.errors import CheckpointError
+from anima.errors import CheckpointError, ConfigError
 from anima.traj.__main__ import main as traj_main
 from anima.traj.config import TrainConfig
 from anima.traj.data import load_folder
@@ -71,6 +71,29 @@ def test_resume_repeats_the_uninterrupted_run(tmp_path, synthetic_scene):
     assert a["global_step"] == b["global_step"] == 5
     for key, v in a["model"].items():
         torch.testing.assert_close(v, b["model"][key], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("stage", [1, 2])
+def test_bfloat16_steps_compute_the_same_loss_to_bfloat16_rounding(trained, tmp_path, stage):
+    out, *_ = trained
+    windows = _windows(trained[3])
+    losses = {}
+    for precision in ("float32", "bfloat16"):
+        run = tmp_path / precision
+        if stage == 2:  # the same frozen CVAE under both samplers
+            run.mkdir()
+            (run / "stage1.ckpt").write_bytes((out / "stage1.ckpt").read_bytes())
+        cfg = TrainConfig(stage=stage, **{**FAST, "val_windows": 0, "max_steps": 1, "precision": precision})
+        losses[precision] = train(cfg, TINY, run, windows=windows, progress=False).last_log["loss"]
+    # the autocast really ran (a different rounding), and the loss is the same up to bfloat16 precision
+    assert losses["bfloat16"] != losses["float32"]
+    assert abs(losses["bfloat16"] - losses["float32"]) < 0.05 * abs(losses["float32"])
+
+
+def test_unknown_precision_is_a_config_error(tmp_path, synthetic_scene):
+    with pytest.raises(ConfigError, match="precision"):
+        train(TrainConfig(stage=1, **{**FAST, "precision": "float16"}), TINY, tmp_path / "x",
+              windows=_windows(synthetic_scene), progress=False)
 
 
 def test_stage2_needs_stage1(tmp_path, synthetic_scene):

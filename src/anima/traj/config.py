@@ -58,3 +58,5 @@ class TrainConfig:
     max_steps: int = option(0, "stop after this many steps in total (0 = no limit); for smoke tests")
     seed: int = option(0, "seed of the batch order, augmentation and initialization")
     threads: int = option(1, "torch CPU threads")
+    precision: str = option("float32", "matmuls of the training steps: float32, or bfloat16 (CPU autocast, ~1.7x "
+                            "faster where the CPU has AMX/AVX512-BF16; losses, weights and validation stay float32)")

@@ -45,20 +45,25 @@ class TrainResult:
     last_log: dict
 
 
+def _float(*tensors: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """Network outputs in float32, so that under bfloat16 autocast only the matmuls run in bfloat16."""
+    return tuple(t.float() for t in tensors)
+
+
 def stage1_loss(model: AgentFormer, batch: Batch, cfg: TrainConfig) -> tuple[torch.Tensor, dict]:
     """CVAE loss on one batch; returns (loss, named float terms)."""
     obs, fut, valid = batch.obs, batch.fut, batch.valid
     n = valid.shape[1]
     scale = model.cfg.traj_scale
     origin, context, mem_mask = model.encode_past(obs, valid)
-    mu_p, lv_p = model.prior(context, n)
-    mu_q, lv_q = model.posterior(fut, obs[:, :, -1], origin, context, valid, mem_mask)
+    mu_p, lv_p = _float(*model.prior(context, n))
+    mu_q, lv_q = _float(*model.posterior(fut, obs[:, :, -1], origin, context, valid, mem_mask))
     z_q = mu_q + torch.randn_like(mu_q) * (0.5 * lv_q).exp()
     k = cfg.variety_samples
     z_p = mu_p[None] + torch.randn((k, *mu_p.shape)) * (0.5 * lv_p).exp()[None]
     # one decoding for the posterior sample and the k prior samples: the past keys are projected once
     pred = model.decode(torch.cat([z_q[None], z_p]), obs[:, :, -1], origin, context, valid, mem_mask,
-                        model.cfg.pred_len)
+                        model.cfg.pred_len).float()
     mse = losses.reconstruction(pred[0] / scale, fut / scale, valid)
     kl = losses.kl_free_bits(diag_gaussian_kl(mu_q, lv_q, mu_p, lv_p), valid, cfg.kl_floor)
     variety = losses.best_of_k(pred[1:] / scale, fut / scale, valid)
@@ -75,11 +80,11 @@ def stage2_loss(
     scale = model.cfg.traj_scale
     with torch.no_grad():
         origin, context, mem_mask = model.encode_past(obs, valid)
-        mu_p, lv_p = model.prior(context, n)
+        mu_p, lv_p = _float(*model.prior(context, n))
     pooled = context.view(b, -1, n, context.shape[-1]).mean(dim=1)
     eps = None if cfg.sampler_use_mean else torch.randn(b, sampler.z_dim)
-    z, a, bias = sampler(pooled, eps)  # [K, B, N, dz]
-    pred = model.decode(z, obs[:, :, -1], origin, context, valid, mem_mask, model.cfg.pred_len)
+    z, a, bias = _float(*sampler(pooled, eps))  # [K, B, N, dz]
+    pred = model.decode(z, obs[:, :, -1], origin, context, valid, mem_mask, model.cfg.pred_len).float()
     recon = losses.best_of_k(pred / scale, fut / scale, valid)
     kl_maps = diag_gaussian_kl(bias, torch.log(a**2 + 1e-8), mu_p[None], lv_p[None])  # [K, B, N]
     kl = losses.sampler_kl(kl_maps, valid, cfg.sampler_kl_floor)
@@ -102,6 +107,8 @@ def _check(cfg: TrainConfig) -> None:
         raise ConfigError(f"stage must be 1 or 2, got {cfg.stage}")
     if cfg.epochs < 1 or cfg.agents_per_batch < 1:
         raise ConfigError("epochs and agents_per_batch must be positive")
+    if cfg.precision not in ("float32", "bfloat16"):
+        raise ConfigError(f"precision must be float32 or bfloat16, got {cfg.precision!r}")
 
 
 def _build(cfg: TrainConfig, model_cfg: ModelConfig, out: Path, state: dict | None):
@@ -194,10 +201,11 @@ class _Run:
         )
 
     def train_step(self, batch: Batch) -> dict:
-        if self.sampler is None:
-            loss, terms = stage1_loss(self.model, batch, self.cfg)
-        else:
-            loss, terms = stage2_loss(self.model, self.sampler, batch, self.cfg)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.precision == "bfloat16"):
+            if self.sampler is None:
+                loss, terms = stage1_loss(self.model, batch, self.cfg)
+            else:
+                loss, terms = stage2_loss(self.model, self.sampler, batch, self.cfg)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite loss {terms} at epoch {self.epoch} step {self.step_in_epoch}")
         self.optim.zero_grad(set_to_none=True)
