@@ -200,6 +200,9 @@ class ImitationVecEnv:
     """N imitation envs sharing one model; the batched-env protocol of :class:`anima.rl.rollout.BatchedEnvFn`.
 
     ``motions``: a library of clips already on ``cfg.humanoid``'s skeleton (``cfg.clip`` is then unused).
+    ``host_arrays``: numpy arrays even with ``physics: warp`` (Warp's host mirrors); by default that backend
+    makes this env's device path: every array of the step, the tables it reads and the resets are torch
+    tensors on Warp's device (:attr:`array_device`, :meth:`reset_done`).
     Episode records of a rollout carry ``track/clip``, ``track/segment`` (the sampling segment the episode
     started in) and ``track/failed`` (it ended before its clip did), for the learner's sampling weights.
     """
@@ -207,9 +210,10 @@ class ImitationVecEnv:
     episode_info_keys = ("track/clip", "track/segment", "track/failed")
 
     def __init__(self, cfg: ImitationConfig = ImitationConfig(), num_envs: int = 1,
-                 motions: Sequence[Motion] | None = None):
+                 motions: Sequence[Motion] | None = None, host_arrays: bool = False):
         self.cfg = cfg
         self.num_envs = num_envs
+        self.host_arrays = host_arrays
         if motions is None:
             source = load_motion(cfg.clip, skeleton=cfg.skeleton or None, fps=cfg.source_fps or None)
             if cfg.start_frame or cfg.end_frame:
@@ -280,14 +284,16 @@ class ImitationVecEnv:
 
     def _build_physics(self, num_envs: int) -> Any:
         """The physics backend of ``cfg``: MuJoCo C (numpy arrays), stable PD in Python (numpy), or MuJoCo
-        Warp with torch tensors on its device (the env's device path)."""
+        Warp with torch tensors on its device (the env's device path; numpy host arrays with
+        ``host_arrays``)."""
         cfg = self.cfg
         if cfg.stable_pd:
             return LoopPhysics(self.model, num_envs, self._stable_pd_substep, velocities=self.tracking)
         if cfg.physics == "warp":
             from anima.sim.warp_physics import WarpPhysics  # optional extra: imported only when asked for
 
-            return WarpPhysics(self.model, num_envs, velocities=self.tracking, arrays="torch")
+            return WarpPhysics(self.model, num_envs, velocities=self.tracking,
+                               arrays="numpy" if self.host_arrays else "torch")
         return BatchPhysics(self.model, num_envs, velocities=self.tracking)
 
     @property
@@ -606,7 +612,7 @@ class ImitationEnv(gym.Env):
 
     def __init__(self, cfg: ImitationConfig = ImitationConfig(), render_mode: str | None = None,
                  motions: Sequence[Motion] | None = None):
-        self.vec = ImitationVecEnv(cfg, 1, motions)
+        self.vec = ImitationVecEnv(cfg, 1, motions, host_arrays=True)  # the gym API is numpy's
         self.cfg = cfg
         self.render_mode = render_mode
         self.action_space = self.vec.action_space
