@@ -514,6 +514,9 @@ def _worker_main(
     try:
         policy = pickle.loads(policy_blob)
         runner = EnvRunner(env_fn, num_envs, seed, worker_id, **runner_kwargs)
+        if runner.device is not None:
+            raise ValueError(f"the env's arrays are torch tensors on {runner.device}: its rollouts stay on that "
+                             "device in the trainer's process, not in worker processes (use --num-workers 1)")
         conn.send(("ready", None))
     except Exception:
         conn.send(("error", traceback.format_exc()))
