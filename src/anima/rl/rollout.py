@@ -30,6 +30,11 @@ episode mean of every numeric ``info`` entry whose key starts with one of ``mean
 in its ``episode_info_keys`` (e.g. which clip, whether it failed), and 0/1 flags ``sim_unstable`` and
 ``nan_guard``.
 
+Device arrays: a batched env with an ``array_device`` (a torch device; e.g. the imitation env with
+``physics: warp``) returns torch tensors there and resets itself there (``reset_done(mask, seed)``); the
+runner then keeps the whole rollout on that device and brings the per-step scalars to the host once per
+iteration, where the episode records are counted exactly as for numpy envs (one process only).
+
 Learner-owned env state: a sampler's ``learner`` (None by default) is an object with ``env_state() ->
 state`` and ``observe(episodes)``. Each ``collect`` sends ``env_state()`` to every worker with the policy
 state, where the batched env receives it (``set_learner_state(state)``) before the iteration's resets, and

@@ -19,7 +19,7 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
-from array_api_compat import array_namespace, device, is_torch_array
+from array_api_compat import array_namespace, is_torch_array
 
 CONJ_SIGNS = (1.0, -1.0, -1.0, -1.0)
 
@@ -36,7 +36,7 @@ def last_axis(parts: Sequence[Any]) -> Any:
     costs more than the arithmetic on the env's small arrays)."""
     first = parts[0]
     xp = namespace(first)
-    out = xp.empty((*first.shape, len(parts)), dtype=first.dtype, device=device(first))
+    out = xp.empty((*first.shape, len(parts)), dtype=first.dtype, device=first.device)
     for i, part in enumerate(parts):
         out[..., i] = part
     return out
@@ -52,7 +52,7 @@ def mul(a: Any, b: Any) -> Any:
 
 
 def conj(q: Any) -> Any:
-    return q * namespace(q).asarray(CONJ_SIGNS, device=device(q))
+    return q * namespace(q).asarray(CONJ_SIGNS, device=q.device)
 
 
 def components(v: Any) -> Any:
@@ -148,4 +148,4 @@ def moved(array: np.ndarray, like: Any) -> Any:
     """A numpy table in the namespace and on the device of ``like``, floats in ``like``'s dtype: the
     env's precomputed tables go to the physics' device once. On numpy float64 it is ``array`` itself."""
     floating = np.issubdtype(array.dtype, np.floating)
-    return namespace(like).asarray(array, dtype=like.dtype if floating else None, device=device(like))
+    return namespace(like).asarray(array, dtype=like.dtype if floating else None, device=like.device)

@@ -39,6 +39,12 @@ than ``contact_allowance`` (a fall; contact sensors floor-vs-body), when the mea
 simulation blows up (``info["sim_unstable"]``), or when a non-cyclic clip reaches its last frame
 (``info["clip_end"]``: nothing follows, so no value is bootstrapped past the clip). Cyclic clips loop
 with the root offset carried over and are truncated after ``episode_steps``.
+
+Arrays: one implementation of the step for numpy arrays and for torch tensors (:func:`frames.namespace`).
+``physics: c`` steps numpy arrays, bit for bit as before the device path existed; ``physics: warp`` is the
+device path: Warp's state as torch tensors on its device, the reference tables moved there once, the
+observations, rewards, flags, info and resets (:meth:`ImitationVecEnv.reset_done`) computed there, with
+no copy to the host and no branch on the data.
 """
 
 from __future__ import annotations
@@ -265,7 +271,7 @@ class ImitationVecEnv:
         self.explicit_ids = frames.moved(self.explicit_ids, like)
         if not isinstance(self.bodies, slice):
             self.bodies = frames.moved(self.bodies, like)
-        xp, where = self.xp, frames.device(like)
+        xp, where = self.xp, like.device
         self._target = xp.zeros((num_envs, self.num_hinges), dtype=self.dtype, device=where)
         self._residual = xp.zeros((num_envs, self.num_residual), dtype=self.dtype, device=where)
         self.t = xp.zeros(num_envs, dtype=xp.int64, device=where)
@@ -384,7 +390,7 @@ class ImitationVecEnv:
         qpos, qvel = self._start_state([start], self.clip[i])
         self.set_state(i, qpos[0], qvel[0])
         self._residual[i] = 0.0
-        return self._observation(self.xp.asarray([i], device=frames.device(self.t)))[0]
+        return self._observation(self.xp.asarray([i], device=self.t.device))[0]
 
     def _start_state(self, start: Any, clip: Any) -> tuple[Any, Any]:
         """(qpos, qvel) [n, ...] of the reference at frames ``start`` of clips ``clip``, root offset added."""
@@ -433,7 +439,7 @@ class ImitationVecEnv:
 
     def step_batch(self, actions: Any):
         cfg, phys, ref, xp = self.cfg, self.physics, self.ref, self.xp
-        actions = xp.reshape(xp.asarray(actions, dtype=self.dtype, device=frames.device(self.t)), (self.num_envs, -1))
+        actions = xp.reshape(xp.asarray(actions, dtype=self.dtype, device=self.t.device), (self.num_envs, -1))
         f, shift = ref.index(self.t + 1, self.clip)  # the reference frame this step moves to
         target = actions[:, : self.num_hinges]
         self._target = target + ref.qpos[f, 7:] if cfg.residual_action else target
@@ -576,7 +582,7 @@ class ImitationVecEnv:
         the forces and of their torques about the root (explicit)."""
         n, scale, xp = self.num_envs, self.cfg.residual_force_scale, self.xp
         if self.cfg.rfc == "none":
-            zeros = xp.zeros(n, dtype=self.dtype, device=frames.device(self.t))
+            zeros = xp.zeros(n, dtype=self.dtype, device=self.t.device)
             return {"residual_force": zeros, "residual_torque": zeros}
         if self.cfg.rfc == "implicit":
             return {"residual_force": norm(self._residual[:, :3]) * scale,

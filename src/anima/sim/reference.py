@@ -18,7 +18,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from array_api_compat import device
 
 from anima.humanoid import ground, motion_to_qpos, qpos_to_qvel
 from anima.motion.motion import Motion
@@ -66,17 +65,19 @@ class Reference:
     def index(self, t: Any, clip: Any = 0) -> tuple[Any, Any]:
         """Rows into the arrays for episode times ``t`` of clips ``clip`` (broadcast together), and root
         offsets [..., 3] to add to world positions (non-zero only for cyclic clips past their first cycle).
-        In the namespace of the arrays (numpy, or torch after :meth:`on`), without a branch on the data:
-        a non-cyclic clip's offset is 0 times its displacement, which adds to positions as exactly 0."""
-        xp, where = frames.namespace(self.qpos), device(self.qpos)
+        In the namespace of the arrays (numpy, or torch after :meth:`on`); on torch without a branch on the
+        data: a non-cyclic clip's offset is 0 times its displacement, which adds to positions as exactly 0."""
+        xp, where = frames.namespace(self.qpos), self.qpos.device
         t = xp.asarray(t, device=where)
         clip = xp.broadcast_to(xp.asarray(clip, device=where), t.shape)
         start, length = self.clip_start[clip], self.clip_frames[clip]
+        cyclic = self.clip_cyclic[clip]
+        if xp is np and not cyclic.any():  # numpy skips the offsets (a device path never branches on data)
+            return start + np.minimum(t, length - 1), np.zeros((*t.shape, 3))
         period = xp.maximum(length - 1, 1)  # a one-frame clip's displacement below is 0
         cycles, f = t // period, t % period
         shift = self.qpos[start + length - 1, :3] - self.qpos[start, :3]
         shift[..., 2] = 0.0
-        cyclic = self.clip_cyclic[clip]
         rows = xp.where(cyclic, start + f, start + xp.minimum(t, length - 1))
         return rows, xp.where(cyclic, cycles, 0)[..., None] * shift
 

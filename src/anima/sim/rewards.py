@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from array_api_compat import device
 
 from anima.config import option
 from anima.sim.frames import namespace
@@ -117,7 +116,7 @@ class WeightedMean:
         first = terms[self.names[0]]
         xp = namespace(first)
         stacked = xp.stack([terms[name] for name in self.names])
-        key = (stacked.dtype, device(stacked))
+        key = (stacked.dtype, stacked.device)
         if key not in self._device_weights:
             self._device_weights[key] = xp.asarray(self.weights, dtype=stacked.dtype, device=key[1])
         scale = xp.reshape(self._device_weights[key], (-1, *(1,) * (stacked.ndim - 1)))
