@@ -13,7 +13,8 @@ Recipe (issue 11): the CVAE with the authors' non-residual (300, 200) decoder an
 datasets (0.1 looked better on HumanEva-I after 20 validation epochs, but over the full 367-epoch stage its
 posterior collapsed on validation: KL 1.5 nats, 2 active dimensions, prior APD 0.82, failing issue 11's check;
 docs/results/forecast.md); DLow and DSF samplers 256 wide
-with unscaled heads at lr 2e-4, lambda_d = 50 (the thesis weight). Every choice is made on the validation
+with unscaled heads at lr 2e-4; on HumanEva-I lambda_d in {50 (the thesis weight), 100, 200}, shipped by
+``choose_run`` on validation (CMU: 50 only). Every choice is made on the validation
 split carved out of the training sequences (``anima.forecast.data.carve_validation``): each run keeps its
 lowest-validation-loss epoch as ``best.pt``. ``--ship`` then copies a stage's ``best.pt`` (float16, no
 optimizer state) to ``src/anima/assets/pretrained/forecast/<dataset>_<model>.pt``; the shipped files of
@@ -46,6 +47,9 @@ RUNS = Path("runs/forecast")
 STAGES = [
     ("humaneva", "cvae", 20.0, {"dec_mlp": (300, 200), "residual": False}, "humaneva_cvae"),
     ("humaneva", "dlow", 20.0, {}, "humaneva_dlow"),
+    # lambda_d on validation: the thesis's 50 and two stronger diversity weights, the same 28 epochs as the first
+    ("humaneva", "dlow", 20.0, {"lambda_d": 100.0, "epochs": 28}, "humaneva_dlow_ld100"),
+    ("humaneva", "dlow", 20.0, {"lambda_d": 200.0, "epochs": 28}, "humaneva_dlow_ld200"),
     ("humaneva", "dsf", 12.0, {}, "humaneva_dsf"),
     ("cmu", "cvae", 15.0, {"dec_mlp": (300, 200), "residual": False}, "cmu_cvae"),
     ("cmu", "dlow", 15.0, {}, "cmu_dlow"),
@@ -108,6 +112,30 @@ def run_stage(dataset: str, model: str, budget: float, overrides: dict, name: st
     return out
 
 
+# issue 11's accuracy targets; among the runs of one (dataset, model) that meet them on validation, the most
+# diverse (highest validation APD) ships; when none meets them, the most accurate (lowest validation ADE)
+ACCURACY_LIMITS = {"val_ade": 0.26, "val_fde": 0.28, "val_mmade": 0.37, "val_mmfde": 0.35}
+
+
+def best_epoch_record(run: Path) -> dict:
+    """The validation record of the epoch ``best.pt`` holds (the run's lowest validation loss)."""
+    records = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    return min((r for r in records if "val_loss" in r), key=lambda r: r["val_loss"])
+
+
+def choose_run(runs: list[Path]) -> Path:
+    records = {run: best_epoch_record(run) for run in runs}
+    accurate = [run for run, r in records.items() if all(r[k] <= v for k, v in ACCURACY_LIMITS.items())]
+    if accurate:
+        chosen = max(accurate, key=lambda run: records[run]["val_apd"])
+    else:
+        chosen = min(runs, key=lambda run: records[run]["val_ade"])
+    for run, r in records.items():
+        mark = "*" if run == chosen else " "
+        log(f" {mark} {run.name}: " + " ".join(f"{k}={r[k]:.4f}" for k in ("val_apd", *ACCURACY_LIMITS)))
+    return chosen
+
+
 def ship(run: Path, dataset: str, model: str, ship_dir: Path = PRETRAINED / "forecast") -> Path:
     payload = load_checkpoint(resolve_checkpoint(run))
     small = shipped_payload(payload)
@@ -124,18 +152,22 @@ def main() -> int:
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every stage budget")
     parser.add_argument("--ship", action="store_true", help="copy each finished stage's best.pt to --ship-dir")
     parser.add_argument("--ship-dir", type=Path, default=PRETRAINED / "forecast", help="where shipped copies go")
+    parser.add_argument("--runs", nargs="*", default=None, help="train only these stages (run names)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     RUNS.mkdir(parents=True, exist_ok=True)
     cache: dict[str, object] = {}
+    candidates: dict[tuple[str, str], list[Path]] = {}
     for dataset, model, budget, overrides, name in STAGES:
-        if args.only and dataset != args.only:
+        if (args.only and dataset != args.only) or (args.runs is not None and name not in args.runs):
             continue
         if dataset not in cache:
             cache[dataset] = load_dataset(dataset)
         run = run_stage(dataset, model, budget * args.scale, overrides, name, cache[dataset])
-        if args.ship:
-            ship(run, dataset, model, args.ship_dir)
+        candidates.setdefault((dataset, model), []).append(run)
+    if args.ship:  # a CVAE before the samplers trained over it, as in STAGES
+        for (dataset, model), runs in candidates.items():
+            ship(choose_run(runs) if len(runs) > 1 else runs[0], dataset, model, args.ship_dir)
     log("all stages done")
     return 0
 
