@@ -28,6 +28,8 @@ def namespace(x: Any) -> ModuleType:
     """The array functions for ``x``: numpy itself for anything but a torch tensor (so the numpy path
     calls exactly the functions it called before the device path existed), the array-API namespace of
     torch for tensors (array-api-compat: ``xp.sum(x, axis=...)``, ``xp.concat``, ... on any device)."""
+    if isinstance(x, np.ndarray | np.generic):  # the numpy path, tested first: it runs ~60 times a step
+        return np
     return array_namespace(x) if is_torch_array(x) else np
 
 
