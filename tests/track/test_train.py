@@ -137,3 +137,10 @@ def test_per_category_summary_on_a_hand_example(tmp_path):
     (tmp_path / "bad.csv").write_text("name,kind\na,walk\n")
     with pytest.raises(ValueError, match=r"bad\.csv:1: needs the columns"):
         read_categories(tmp_path / "bad.csv")
+
+
+def test_backend_and_address_reach_the_ppo_trainer():
+    # `anima track train --backend ray --address ADDR` must build Ray rollout workers, not silently the process ones
+    ppo = TrackConfig(clips=("x.amc",), backend="ray", address="10.0.0.1:6379").ppo_config()
+    assert (ppo.backend, ppo.address) == ("ray", "10.0.0.1:6379")
+    assert TrackConfig(clips=("x.amc",)).ppo_config().backend == "process"
