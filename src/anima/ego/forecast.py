@@ -41,7 +41,7 @@ from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_to_dict
 from anima.ego.config import ForecastConfig
 from anima.ego.dataset import EgoSequence, load_folder
-from anima.ego.posereg import Estimator, metric_dofs, split_train_val
+from anima.ego.posereg import Estimator, metric_dofs, resume_training, rng_state, split_train_val
 from anima.ego.state import ANGLES
 from anima.errors import CheckpointError
 from anima.metrics.ego import e_pose_horizon, mean_over_sequences
@@ -164,13 +164,7 @@ def train_forecaster(cfg: ForecastConfig, data: str | Path, out: str | Path, res
     step, seconds = 0, 0.0
     best = {"state": copy.deepcopy(predictor.net.state_dict()), "val": float("inf"), "step": 0}
     if resume and (out / CHECKPOINT).is_file():
-        ckpt = load_checkpoint(out / CHECKPOINT)
-        predictor.net.load_state_dict(ckpt["state"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        rng.bit_generator.state = ckpt["rng"]["numpy"]
-        torch.set_rng_state(ckpt["rng"]["torch"])
-        step, seconds = ckpt["step"], ckpt["seconds"]
-        best = {"state": ckpt["best_state"], "val": ckpt["best_val"], "step": ckpt["best_step"]}
+        step, seconds, best = resume_training(out / CHECKPOINT, predictor.net, optimizer, rng)
     windows = AngleWindows(train_seqs, cfg.past + cfg.future, mean, std)
     while seconds < cfg.minutes * 60.0 and (cfg.max_steps is None or step < cfg.max_steps):
         start = time.process_time()
@@ -185,7 +179,7 @@ def train_forecaster(cfg: ForecastConfig, data: str | Path, out: str | Path, res
         payload = _payload(cfg, arch, predictor, best, step, seconds)
         save_checkpoint(out / CHECKPOINT, {**payload, "state": predictor.net.state_dict(),
                                            "optimizer": optimizer.state_dict(),
-                                           "rng": {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}})
+                                           "rng": rng_state(rng)})
         record = {"step": step, "train_loss": train_loss, "val_e_pose_3s": val, "best_val": best["val"],
                   "seconds": seconds}
         with open(out / "log.jsonl", "a") as f:

@@ -182,8 +182,22 @@ def validation_loss(est: Estimator, seqs: list[EgoSequence]) -> float:
 
 
 # ------------------------------------------------------------------------------------------------ train
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """The numpy and torch random states a run checkpoint stores, so that ``--resume`` continues exactly."""
     return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
+
+
+def resume_training(path: Path, net: torch.nn.Module, optimizer: torch.optim.Optimizer,
+                    rng: np.random.Generator) -> tuple[int, float, dict[str, Any]]:
+    """Load a run checkpoint of an ego training loop into ``net``, ``optimizer`` and the random states;
+    returns (step, CPU seconds, best {state, val, step})."""
+    ckpt = load_checkpoint(path)
+    net.load_state_dict(ckpt["state"])
+    optimizer.load_state_dict(ckpt["optimizer"])
+    rng.bit_generator.state = ckpt["rng"]["numpy"]
+    torch.set_rng_state(ckpt["rng"]["torch"])
+    best = {"state": ckpt["best_state"], "val": ckpt["best_val"], "step": ckpt["best_step"]}
+    return ckpt["step"], ckpt["seconds"], best
 
 
 def _payload(est: Estimator, cfg: TrainConfig, best: dict[str, Any], step: int, seconds: float) -> dict[str, Any]:
@@ -211,13 +225,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, resume: bool = Fa
     step, seconds = 0, 0.0
     best: dict[str, Any] = {"state": copy.deepcopy(est.net.state_dict()), "val": float("inf"), "step": 0}
     if resume and (out / CHECKPOINT).is_file():
-        ckpt = load_checkpoint(out / CHECKPOINT)
-        est.net.load_state_dict(ckpt["state"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        rng.bit_generator.state = ckpt["rng"]["numpy"]
-        torch.set_rng_state(ckpt["rng"]["torch"])
-        step, seconds = ckpt["step"], ckpt["seconds"]
-        best = {"state": ckpt["best_state"], "val": ckpt["best_val"], "step": ckpt["best_step"]}
+        step, seconds, best = resume_training(out / CHECKPOINT, est.net, optimizer, rng)
     windows = Windows(train_seqs, cfg.window, est)
     budget = cfg.minutes * 60.0
     while seconds < budget and (cfg.max_steps is None or step < cfg.max_steps):
@@ -229,7 +237,7 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, resume: bool = Fa
         if val < best["val"]:
             best = {"state": copy.deepcopy(est.net.state_dict()), "val": val, "step": step}
         payload = {**_payload(est, cfg, best, step, seconds), "state": est.net.state_dict(),
-                   "optimizer": optimizer.state_dict(), "rng": _rng_state(rng)}
+                   "optimizer": optimizer.state_dict(), "rng": rng_state(rng)}
         save_checkpoint(out / CHECKPOINT, payload)
         record = {"step": step, "train_loss": train_loss, "val_loss": val, "best_val": best["val"],
                   "seconds": seconds}
