@@ -12,12 +12,24 @@ import io
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from anima.atomic import atomic_path
 from anima.errors import CheckpointError
 
 _MAGIC = b"ANIMACKPT1"
+
+
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """The numpy and torch random states a run checkpoint stores, so that ``--resume`` continues exactly."""
+    return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
+
+
+def restore_rng_state(rng: np.random.Generator, state: dict[str, Any]) -> None:
+    """Put back the random states :func:`rng_state` stored: ``rng``'s and torch's global one."""
+    rng.bit_generator.state = state["numpy"]
+    torch.set_rng_state(state["torch"])
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:

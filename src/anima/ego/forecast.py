@@ -37,11 +37,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.ego.config import ForecastConfig
 from anima.ego.dataset import EgoSequence, load_folder
-from anima.ego.posereg import Estimator, metric_dofs, resume_training, rng_state, split_train_val
+from anima.ego.posereg import Estimator, metric_dofs, resume_training, split_train_val
 from anima.ego.state import ANGLES
 from anima.errors import CheckpointError
 from anima.metrics.ego import e_pose_horizon, mean_over_sequences

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.ego.config import TrainConfig
 from anima.ego.dataset import EgoSequence, load_folder
@@ -182,11 +182,6 @@ def validation_loss(est: Estimator, seqs: list[EgoSequence]) -> float:
 
 
 # ------------------------------------------------------------------------------------------------ train
-def rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    """The numpy and torch random states a run checkpoint stores, so that ``--resume`` continues exactly."""
-    return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
-
-
 def resume_training(path: Path, net: torch.nn.Module, optimizer: torch.optim.Optimizer,
                     rng: np.random.Generator) -> tuple[int, float, dict[str, Any]]:
     """Load a run checkpoint of an ego training loop into ``net``, ``optimizer`` and the random states;
@@ -194,8 +189,7 @@ def resume_training(path: Path, net: torch.nn.Module, optimizer: torch.optim.Opt
     ckpt = load_checkpoint(path)
     net.load_state_dict(ckpt["state"])
     optimizer.load_state_dict(ckpt["optimizer"])
-    rng.bit_generator.state = ckpt["rng"]["numpy"]
-    torch.set_rng_state(ckpt["rng"]["torch"])
+    restore_rng_state(rng, ckpt["rng"])
     best = {"state": ckpt["best_state"], "val": ckpt["best_val"], "step": ckpt["best_step"]}
     return ckpt["step"], ckpt["seconds"], best
 

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.errors import ConfigError
 from anima.forecast.config import TrainConfig
@@ -70,15 +70,6 @@ def lr_at(cfg: TrainConfig, epoch: int) -> float:
     if epoch < const:
         return cfg.lr
     return cfg.lr * (cfg.epochs - epoch) / max(1, cfg.epochs - const)
-
-
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
-
-
-def _set_rng_state(rng: np.random.Generator, state: dict[str, Any]) -> None:
-    rng.bit_generator.state = state["numpy"]
-    torch.set_rng_state(state["torch"])
 
 
 class _Task:
@@ -213,7 +204,7 @@ def train(
         if cfg.model != "cvae":
             task.net.load_state_dict(state["state"])
         opt.load_state_dict(state["optimizer"])
-        _set_rng_state(rng, state["rng"])
+        restore_rng_state(rng, state["rng"])
         epoch, seconds, last = state["epoch"], state["train_seconds"], state.get("last", {})
         best = state.get("best_val_loss", best)
     else:
@@ -249,7 +240,7 @@ def train(
             save_checkpoint(out_dir / "best.pt", {**task.payload(), **summary})
         save_checkpoint(
             ckpt_path,
-            {**task.payload(), **summary, "optimizer": opt.state_dict(), "rng": _rng_state(rng), "best_val_loss": best},
+            {**task.payload(), **summary, "optimizer": opt.state_dict(), "rng": rng_state(rng), "best_val_loss": best},
         )
         record = {"epoch": epoch, "train_seconds": round(seconds, 2), "lr": lr_at(cfg, epoch - 1), **last, **val}
         with open(out_dir / "log.jsonl", "a") as f:

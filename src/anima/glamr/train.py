@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.glamr.benchmark import Sequence, load_split
 from anima.glamr.config import MODEL_SHARES, TrainConfig
@@ -248,8 +248,7 @@ def train_task(task: Task, cfg: TrainConfig, out_dir: Path, budget_s: float, res
         ck = load_checkpoint(path)
         task.module.load_state_dict(ck["state"])
         opt.load_state_dict(ck["optimizer"])
-        rng.bit_generator.state = ck["rng"]["numpy"]
-        torch.set_rng_state(ck["rng"]["torch"])
+        restore_rng_state(rng, ck["rng"])
         step, seconds, best_val, best_state = ck["step"], ck["seconds"], ck["best_val"], ck["best_state"]
     payload: dict[str, Any] = {}
 
@@ -280,7 +279,7 @@ def train_task(task: Task, cfg: TrainConfig, out_dir: Path, budget_s: float, res
             "format": FORMAT, "model": task.name, "arch": dataclasses.asdict(task.arch), "best_state": best_state,
             "stats": {"mean": stats.mean, "std": stats.std}, "best_val": best_val, "step": step,
             "seconds": seconds, "config": config_to_dict(cfg), "state": task.module.state_dict(),
-            "optimizer": opt.state_dict(), "rng": {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()},
+            "optimizer": opt.state_dict(), "rng": rng_state(rng),
         }
         save_checkpoint(path, payload)
     return payload

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.perceive.cameras import Camera
 from anima.perceive.config import TrainConfig
@@ -197,8 +197,7 @@ def train(cfg: TrainConfig, data: TrainData, out_dir: str | Path, resume: bool =
         ck = load_checkpoint(path)
         model.load_state_dict(ck["state"])
         opt.load_state_dict(ck["optimizer"])
-        rng.bit_generator.state = ck["rng"]["numpy"]
-        torch.set_rng_state(ck["rng"]["torch"])
+        restore_rng_state(rng, ck["rng"])
         step, seconds, best_val, best_state = ck["step"], ck["seconds"], ck["best_val"], ck["best_state"]
     model.train()
 
@@ -238,7 +237,7 @@ def train(cfg: TrainConfig, data: TrainData, out_dir: str | Path, resume: bool =
                    "sole_offset_m": data.sole_offset_m, "best_val": best_val, "step": step, "seconds": seconds,
                    "config": config_to_dict(cfg),
                    "state": model.state_dict(), "optimizer": opt.state_dict(),
-                   "rng": {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}}
+                   "rng": rng_state(rng)}
         save_checkpoint(path, payload)
     return payload
 

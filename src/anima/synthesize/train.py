@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from anima.atomic import atomic_write_text
-from anima.checkpoint import load_checkpoint, save_checkpoint
+from anima.checkpoint import load_checkpoint, restore_rng_state, rng_state, save_checkpoint
 from anima.config import config_to_dict
 from anima.errors import ConfigError
 from anima.synthesize.checkpoints import FORMAT, Predictor
@@ -49,10 +49,6 @@ def _payload(cfg: TrainConfig, data: SynthData, arch: dict[str, Any], model: tor
         "normalizer": data.normalizer.to_dict(), "feature_names": list(data.names), "fps": FPS, "past": PAST,
         "future": FUTURE, "config": config_to_dict(cfg),
     }
-
-
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    return {"numpy": rng.bit_generator.state, "torch": torch.get_rng_state()}
 
 
 def _validate(payload: dict[str, Any], windows: np.ndarray, samples: int) -> dict[str, float]:
@@ -85,8 +81,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, data: Syn
             raise ConfigError(f"{ckpt_path} holds a {state['protocol']} {state['model']} run")
         model.load_state_dict(state["state"])
         opt.load_state_dict(state["optimizer"])
-        rng.bit_generator.state = state["rng"]["numpy"]
-        torch.set_rng_state(state["rng"]["torch"])
+        restore_rng_state(rng, state["rng"])
         step, cpu, best = state["step"], state["cpu_seconds"], state["best_val_mae"]
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -115,7 +110,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, resume: bool = False, data: Syn
                 best = val["val_mae"]
                 save_checkpoint(out_dir / "best.pt", {**payload, **summary})
             save_checkpoint(ckpt_path, {**payload, **summary, "optimizer": opt.state_dict(),
-                                        "rng": _rng_state(rng), "best_val_mae": best})
+                                        "rng": rng_state(rng), "best_val_mae": best})
             record = {"step": step, "cpu_seconds": round(cpu, 1), "loss": loss.item(), **terms, **val}
             with open(out_dir / "log.jsonl", "a") as f:
                 f.write(json.dumps(record) + "\n")
