@@ -167,7 +167,7 @@ def main() -> int:
         candidates.setdefault((dataset, model), []).append(run)
     if args.ship:  # a CVAE before the samplers trained over it, as in STAGES
         for (dataset, model), runs in candidates.items():
-            ship(choose_run(runs) if len(runs) > 1 else runs[0], dataset, model, args.ship_dir)
+            ship(choose_run(runs), dataset, model, args.ship_dir)
     log("all stages done")
     return 0
 

@@ -75,8 +75,8 @@ def test_resume_repeats_the_uninterrupted_run(tmp_path, synthetic_scene):
 
 @pytest.mark.parametrize("stage", [1, 2])
 def test_bfloat16_steps_compute_the_same_loss_to_bfloat16_rounding(trained, tmp_path, stage):
-    out, *_ = trained
-    windows = _windows(trained[3])
+    out, _, _, root = trained
+    windows = _windows(root)
     losses = {}
     for precision in ("float32", "bfloat16"):
         run = tmp_path / precision
