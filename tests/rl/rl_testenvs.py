@@ -7,6 +7,8 @@ import mujoco
 import numpy as np
 import torch
 
+from anima.sim.frames import namespace
+
 torch.set_num_threads(1)  # 2 shared cores: thread pools only contend in tests
 
 
@@ -87,3 +89,37 @@ class NaNEnv(gym.Env):
         if kind == 0 and self.t == self.unstable_at:
             info["sim_unstable"] = True
         return obs, reward, False, self.t >= self.horizon, info
+
+
+class Line:
+    """Points on a line, batched, in numpy or on torch tensors: x += 0.5 a; reward -x^2 (NaN past 1.15,
+    for the NaN guard); terminated past |x| > 1, truncated after 5 steps; every reset starts at x = 0."""
+
+    episode_info_keys = ("position",)
+
+    def __init__(self, num_envs: int, device: torch.device | None = None):
+        self.num_envs, self.array_device = num_envs, device
+        self.xp = namespace(torch.zeros(0)) if device is not None else np
+        self.x = self.xp.zeros(num_envs, dtype=self.xp.float32, device=device)
+        self.t = self.xp.zeros(num_envs, dtype=self.xp.float32, device=device)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def observe(self):
+        return self.xp.stack([self.x, self.t / 5], axis=1)
+
+    def reset_one(self, i: int, seed: int | None):
+        self.x[i] = self.t[i] = 0.0
+        return self.observe()[i]
+
+    def reset_done(self, done, seed: int | None = None):
+        self.x, self.t = self.xp.where(done, 0.0, self.x), self.xp.where(done, 0.0, self.t)
+        return self.observe()
+
+    def step_batch(self, actions):
+        xp = self.xp
+        self.x, self.t = self.x + 0.5 * actions[:, 0], self.t + 1
+        reward = xp.where(xp.abs(self.x) > 1.15, float("nan"), -self.x * self.x)
+        terminated = xp.abs(self.x) > 1
+        info = {"reward/distance": xp.abs(self.x), "position": self.x, "sim_unstable": xp.zeros_like(self.x)}
+        return self.observe(), reward, terminated, ~terminated & (self.t >= 5), info

@@ -4,53 +4,19 @@ final observations, episode records, across iterations."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
 from anima.rl.policies import GaussianMLPPolicy
-from anima.rl.ppo import PPOConfig, ppo_update, prepare_batch
+from anima.rl.ppo import PPOConfig, ppo_update, prepare_batch, train
 from anima.rl.rollout import BatchedEnvFn, EnvRunner
-from anima.sim.frames import namespace
+from tests.rl.rl_testenvs import Line
 
 NUM_ENVS = 4
-
-
-class Line:
-    """Points on a line, batched, in numpy or on torch tensors: x += 0.5 a; reward -x^2 (NaN past 1.15,
-    for the NaN guard); terminated past |x| > 1, truncated after 5 steps; every reset starts at x = 0."""
-
-    episode_info_keys = ("position",)
-
-    def __init__(self, num_envs: int, device: torch.device | None = None):
-        self.num_envs, self.array_device = num_envs, device
-        self.xp = namespace(torch.zeros(0)) if device is not None else np
-        self.x = self.xp.zeros(num_envs, dtype=self.xp.float32, device=device)
-        self.t = self.xp.zeros(num_envs, dtype=self.xp.float32, device=device)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
-
-    def observe(self):
-        return self.xp.stack([self.x, self.t / 5], axis=1)
-
-    def reset_one(self, i: int, seed: int | None):
-        self.x[i] = self.t[i] = 0.0
-        return self.observe()[i]
-
-    def reset_done(self, done, seed: int | None = None):
-        self.x, self.t = self.xp.where(done, 0.0, self.x), self.xp.where(done, 0.0, self.t)
-        return self.observe()
-
-    def step_batch(self, actions):
-        xp = self.xp
-        self.x, self.t = self.x + 0.5 * actions[:, 0], self.t + 1
-        reward = xp.where(xp.abs(self.x) > 1.15, float("nan"), -self.x * self.x)
-        terminated = xp.abs(self.x) > 1
-        info = {"reward/distance": xp.abs(self.x), "position": self.x, "sim_unstable": xp.zeros_like(self.x)}
-        return self.observe(), reward, terminated, ~terminated & (self.t >= 5), info
 
 
 def as_numpy(x):
@@ -86,3 +52,42 @@ def test_ppo_update_reads_the_device_rollout():
     stats = ppo_update(policy, torch.optim.Adam(policy.parameters(), 1e-2), batch, cfg, torch.Generator())
     assert np.isfinite(stats["losses/policy_loss"])
     assert any(not torch.equal(a, b) for a, b in zip(before, policy.parameters(), strict=True))
+
+
+def test_act_answers_in_the_observations_kind():
+    """numpy observations get numpy actions; tensors get tensors on their device (nothing to the host), and
+    both draw the same actions from the same noise stream."""
+    policy = GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,), log_std=0.0)
+    obs = np.array([[0.3, -1.0], [2.0, 0.5]], np.float32)
+    a_np, lp_np = policy.act(obs, generator=torch.Generator().manual_seed(5))
+    a_t, lp_t = policy.act(torch.from_numpy(obs), generator=torch.Generator().manual_seed(5))
+    assert isinstance(a_np, np.ndarray) and isinstance(lp_np, np.ndarray)
+    assert isinstance(a_t, torch.Tensor) and isinstance(lp_t, torch.Tensor)
+    np.testing.assert_array_equal(a_t.numpy(), a_np)
+    np.testing.assert_array_equal(lp_t.numpy(), lp_np)
+    other, _ = policy.act(obs, generator=torch.Generator().manual_seed(6))
+    assert not np.array_equal(other, a_np)  # the noise comes from the generator given
+
+
+def _trained_parameters(device: torch.device | None, tmp_path, resume_at: int | None = None) -> torch.Tensor:
+    cfg = PPOConfig(iterations=3, steps_per_iteration=48, minibatch_size=16, epochs=2, num_workers=1,
+                    envs_per_worker=NUM_ENVS, seed=11, hidden=(8,), value_hidden=(8,), checkpoint_every=1,
+                    tensorboard=False)
+    env_fn = BatchedEnvFn(functools.partial(Line, device=device))
+    run = tmp_path / ("device" if device is not None else "numpy")
+    if resume_at is not None:  # stop after `resume_at` iterations, then resume to the end in a new trainer
+        train(dataclasses.replace(cfg, iterations=resume_at), env_fn, run_dir=run)
+        result = train(cfg, env_fn, run_dir=run, resume=True)
+    else:
+        result = train(cfg, env_fn, run_dir=run)
+    return torch.cat([p.detach().reshape(-1) for p in result.policy.parameters()])
+
+
+def test_ppo_training_on_the_device_path_is_the_numpy_training(tmp_path):
+    """The trainer with a device env (policy moved to the env's device, batch kept there, a resume in the
+    middle) ends with exactly the parameters of the numpy path."""
+    host = _trained_parameters(None, tmp_path)
+    device = _trained_parameters(torch.device("cpu"), tmp_path, resume_at=1)
+    fresh = GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,))
+    assert host.shape == torch.cat([p.reshape(-1) for p in fresh.parameters()]).shape
+    torch.testing.assert_close(device, host, rtol=0, atol=0)

@@ -22,6 +22,7 @@ import tests.rl.rl_testenvs as envs
 from anima.errors import ConfigError
 from anima.rl.policies import GaussianMLPPolicy
 from anima.rl.ppo import PPOConfig, PPOTrainer
+from anima.rl.rollout import BatchedEnvFn
 
 ray = pytest.importorskip("ray")
 from anima.rl.ray_backend import RaySampler, connect  # noqa: E402 (needs ray)
@@ -115,3 +116,10 @@ def test_more_workers_than_cluster_cpus_is_refused_before_any_actor_starts(local
     with pytest.raises(ConfigError, match="num_workers 3 > the Ray cluster's 2 CPUs"):
         RaySampler(envs.PointMassEnv, GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,)), num_workers=3)
     assert ray.is_initialized()  # the test's own connection is kept
+
+
+def test_an_env_with_device_arrays_is_refused_by_ray_actors(local_ray):
+    """A device env's rollouts stay in the trainer's process: an actor says so instead of collecting them."""
+    env_fn = BatchedEnvFn(functools.partial(envs.Line, device=torch.device("cpu")))
+    with pytest.raises(RuntimeError, match="not in worker processes or Ray actors"):
+        RaySampler(env_fn, GaussianMLPPolicy(2, 1, hidden=(8,), value_hidden=(8,)), num_workers=1, envs_per_worker=2)

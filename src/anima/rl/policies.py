@@ -40,10 +40,12 @@ class Policy(Protocol):
 
     def act(
         self, obs: Any, generator: torch.Generator | None = None, deterministic: bool = False
-    ) -> tuple[Any, np.ndarray]:
-        """Sample actions for a batch: ``(actions, log_prob[B] float32 numpy)``; no gradients.
+    ) -> tuple[Any, Any]:
+        """Sample actions for a batch: ``(actions, log_prob[B])``, float32; no gradients.
 
-        Flat policies return ``actions`` as a float32 array ``[B, A]``; structured ones a list of B items.
+        Flat policies return ``actions`` ``[B, A]`` of the observations' kind: numpy arrays for numpy
+        observations, tensors on the observations' device for tensors (the device path: nothing comes to
+        the host); structured ones a list of B items and numpy log-probs.
         ``deterministic`` returns the mode (the mean for a Gaussian). ``generator`` makes sampling
         reproducible independently of the global torch RNG.
         """
@@ -113,6 +115,8 @@ class GaussianMLPPolicy(nn.Module):
       ~0: with residual control (target = reference pose + action) it starts by tracking the reference.
     - ``obs_clip`` is the normaliser's clip in standard deviations; ``normalize_obs=False`` disables it.
     - Observations: float32 ``[B, obs_dim]`` (numpy or torch); actions ``[B, act_dim]``.
+    - Device: the module runs where its parameters are (``policy.to(device)``); numpy observations go
+      there and their actions come back as numpy, tensors stay on their device.
     """
 
     structured = False
@@ -142,11 +146,11 @@ class GaussianMLPPolicy(nn.Module):
             self.register_buffer("log_std", init)
 
     # -- helpers -------------------------------------------------------------------------------------------
-    @staticmethod
-    def _tensor(x: Any) -> torch.Tensor:
-        if isinstance(x, torch.Tensor):
-            return x.float()
-        return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+    def _tensor(self, x: Any) -> torch.Tensor:
+        """``x`` as float32 on the parameters' device."""
+        if not isinstance(x, torch.Tensor):
+            x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+        return x.to(self.log_std.device, torch.float32)
 
     def mean_action(self, obs: Any) -> torch.Tensor:
         """The Gaussian mean ``[B, A]`` (the test-time action)."""
@@ -165,7 +169,7 @@ class GaussianMLPPolicy(nn.Module):
         mean = self.actor(x)
         log_std = self.log_std.expand_as(mean)
         if action is None:
-            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
             action = mean + noise * torch.exp(log_std)
         else:
             action = self._tensor(action)
@@ -177,15 +181,17 @@ class GaussianMLPPolicy(nn.Module):
     @torch.no_grad()
     def act(
         self, obs: Any, generator: torch.Generator | None = None, deterministic: bool = False
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[torch.Tensor, torch.Tensor]:
         mean = self.mean_action(obs)
         if deterministic:
             action = mean
-        else:
-            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+        else:  # ``generator`` lives on the parameters' device (torch draws the noise there)
+            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
             action = mean + noise * torch.exp(self.log_std)
         logp = gaussian_log_prob(mean, self.log_std.expand_as(mean), action)
-        return action.numpy(), logp.numpy()
+        if isinstance(obs, torch.Tensor):
+            return action, logp
+        return action.cpu().numpy(), logp.cpu().numpy()
 
     def evaluate(self, obs: Any, actions: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         _, logp, ent, value = self.get_action_and_value(obs, self._tensor(actions))

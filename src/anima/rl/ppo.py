@@ -320,12 +320,14 @@ class Batch:
 UPDATE_PRECISIONS = ("float32", "bfloat16")
 
 
-def update_autocast(cfg: PPOConfig) -> torch.autocast:
-    """The matmul precision of the update's forward passes (the rollout's policy always runs in float32).
+def update_autocast(cfg: PPOConfig, device: torch.device | None = None) -> torch.autocast:
+    """The matmul precision of the update's forward passes on ``device`` (default the CPU; the rollout's
+    policy always runs in float32).
 
     With bfloat16 the old log-probs are recomputed under the same autocast, so the PPO ratio starts at
     exactly 1 and only the parameter change moves it; values for GAE stay float32."""
-    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.update_precision == "bfloat16")
+    return torch.autocast(device.type if device is not None else "cpu", dtype=torch.bfloat16,
+                          enabled=cfg.update_precision == "bfloat16")
 
 
 def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, dict[str, float]]:
@@ -344,7 +346,7 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
         ro.rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda
     )
     actions = _flatten(ro.actions, structured)
-    with update_autocast(cfg):
+    with update_autocast(cfg, policy_device(policy)):
         log_probs = batched_log_prob(policy, obs, actions)
     # GAE ran on the host; its results go where the observations are (a device-path rollout's device)
     on_device = functools.partial(torch.as_tensor, device=log_probs.device)
@@ -365,6 +367,12 @@ def prepare_batch(policy: Policy, ro: Rollout, cfg: PPOConfig) -> tuple[Batch, d
                                                 .mean()) if log_probs.numel() else 0.0,
     }
     return batch, stats
+
+
+def policy_device(policy: Policy) -> torch.device:
+    """Where a policy's parameters are (the CPU for one without any)."""
+    param = next(iter(policy.policy_parameters()), None)
+    return param.device if param is not None else torch.device("cpu")
 
 
 def make_optimizer(policy: Policy, cfg: PPOConfig) -> torch.optim.Adam:
@@ -388,10 +396,11 @@ def ppo_update(
     n_mb = max(1, round(batch.size / cfg.minibatch_size))
     sums: dict[str, float] = {}
     steps, stopped = 0, False
+    device = policy_device(policy)
     for _ in range(cfg.epochs):
-        perm = torch.randperm(batch.size, generator=generator)
+        perm = torch.randperm(batch.size, generator=generator).to(device)
         for idx in torch.tensor_split(perm, n_mb):
-            with update_autocast(cfg):
+            with update_autocast(cfg, device):
                 new_logp, entropy, new_v = policy.evaluate(take(batch.obs, idx), take(batch.actions, idx))
                 loss, stats = ppo_loss(
                     new_logp.float(),
@@ -519,24 +528,20 @@ class PPOTrainer:
             self.policy_kwargs = {"obs_dim": obs_dim, "act_dim": act_dim, **default_policy_kwargs(cfg)}
             policy = GaussianMLPPolicy(**self.policy_kwargs)
         self.policy = policy
+        # workers first: fork before the TensorBoard writer starts its thread
+        self.sampler = self._build_sampler()
+        # the device path (an env with device arrays) keeps its rollouts on the env's device: the policy
+        # and its optimizer live there too (moved before the optimizer: Adam's restored state follows them)
+        self.device = getattr(self.sampler, "device", torch.device("cpu"))
+        policy.to(self.device)
         self.optimizer = make_optimizer(policy, cfg)
         ckpt = self.checkpoint_path
         if resume and ckpt is not None and ckpt.is_file():
-            self._restore(load_checkpoint(ckpt))
-        # workers first: fork before the TensorBoard writer starts its thread
-        runner_kwargs = {"reset_every_iteration": cfg.reset_every_iteration, "clip_actions": cfg.clip_actions}
-        if cfg.backend == "ray":
-            from anima.rl.ray_backend import RaySampler
-
-            self.sampler: SerialSampler | ParallelSampler | RaySampler = RaySampler(
-                env_fn, policy, cfg.num_workers, cfg.envs_per_worker, cfg.seed, cfg.address, **runner_kwargs
-            )
-        elif cfg.workers <= 1:
-            self.sampler = SerialSampler(env_fn, cfg.envs_per_worker, cfg.seed, **runner_kwargs)
-        else:
-            self.sampler = ParallelSampler(
-                env_fn, policy, cfg.workers, cfg.envs_per_worker, cfg.seed, cfg.start_method, **runner_kwargs
-            )
+            try:
+                self._restore(load_checkpoint(ckpt))
+            except Exception:
+                self.sampler.close()
+                raise
         self.logger = None
         if self.run_dir is not None:
             from anima.atomic import atomic_write_text
@@ -555,6 +560,20 @@ class PPOTrainer:
             if self.state.iteration == 0:
                 table = "\n".join(f"|{k}|{v}|" for k, v in config_to_dict(cfg).items())
                 self.logger.text("hyperparameters", "|param|value|\n|-|-|\n" + table)
+
+    def _build_sampler(self) -> Any:
+        """The rollout sampler of ``cfg.backend`` and ``cfg.workers`` (Serial, Parallel or Ray)."""
+        cfg, env_fn, policy = self.cfg, self.env_fn, self.policy
+        runner_kwargs = {"reset_every_iteration": cfg.reset_every_iteration, "clip_actions": cfg.clip_actions}
+        if cfg.backend == "ray":
+            from anima.rl.ray_backend import RaySampler
+
+            return RaySampler(env_fn, policy, cfg.num_workers, cfg.envs_per_worker, cfg.seed, cfg.address,
+                              **runner_kwargs)
+        if cfg.workers <= 1:
+            return SerialSampler(env_fn, cfg.envs_per_worker, cfg.seed, **runner_kwargs)
+        return ParallelSampler(env_fn, policy, cfg.workers, cfg.envs_per_worker, cfg.seed, cfg.start_method,
+                               **runner_kwargs)
 
     # -- checkpoints -----------------------------------------------------------------------------------
     @property

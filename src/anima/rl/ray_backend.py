@@ -48,6 +48,7 @@ from anima.rl.rollout import (
     _observed,
     concat_rollouts,
     default_num_workers,
+    refuse_device_env,
     state_from_numpy,
     state_to_numpy,
 )
@@ -76,6 +77,7 @@ class RolloutActor:
             env_fn, policy_blob = ray.get(setup[0])
             self.policy = pickle.loads(policy_blob)
             self.runner = EnvRunner(env_fn, num_envs, seed, worker_id, **runner_kwargs)
+            refuse_device_env(self.runner)
         except Exception:
             self.build_error = traceback.format_exc()
 

@@ -367,8 +367,11 @@ class EnvRunner:
             episodes=episodes,
         )
 
-    def _noise_generator(self, iteration: int) -> torch.Generator:
-        return torch.Generator().manual_seed(_seed_int(self.seed, iteration, self.worker_id, 7919))
+    def _noise_generator(self, iteration: int, device: torch.device | None = None) -> torch.Generator:
+        """The iteration's action-noise stream (on the env's device for the device path: the policy draws
+        its noise where the observations are)."""
+        return torch.Generator(device=device or "cpu").manual_seed(_seed_int(self.seed, iteration, self.worker_id,
+                                                                              7919))
 
     def _account(self, r: np.ndarray, te: np.ndarray, tr: np.ndarray, unstable: np.ndarray, finite: np.ndarray,
                  info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -397,15 +400,11 @@ class EnvRunner:
         device, n = self.device, self.num_envs
         if getattr(policy, "structured", False):
             raise ValueError("an env with device arrays needs a flat policy (observations [N, D])")
-        if device.type != "cpu":
-            raise NotImplementedError(
-                f"the env's arrays are on {device}: Policy.act returns numpy arrays (anima.rl.policies), so a "
-                "policy step on that device would copy to the host; not done, run the device path on the CPU")
         if self.obs is None or self.reset_every_iteration:
             self._new_stats()
             self.obs = self.env.reset_done(torch.ones(n, dtype=torch.bool, device=device),
                                            seed=_seed_int(self.seed, iteration, self.worker_id))
-        gen = self._noise_generator(iteration)
+        gen = self._noise_generator(iteration, device)
         bounds = tuple(torch.as_tensor(b, device=device) for b in self.bounds) if self.bounds is not None else None
         steps: dict[str, list[torch.Tensor]] = {}
         for _ in range(horizon):
@@ -479,6 +478,11 @@ class SerialSampler:
         self.num_envs = num_envs
         self.learner: Any = None
 
+    @property
+    def device(self) -> torch.device:
+        """Where the rollouts live: the env's ``array_device``, or the CPU for numpy envs."""
+        return self.runner.device or torch.device("cpu")
+
     def collect(self, policy: Policy, iteration: int, horizon: int) -> Rollout:
         ro = self.runner.collect(policy, iteration, horizon, _learner_state(self.learner))
         return _observed(self.learner, ro)
@@ -506,6 +510,15 @@ def state_from_numpy(state: dict[str, Any]) -> dict[str, Any]:
     return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for k, v in state.items()}
 
 
+def refuse_device_env(runner: EnvRunner) -> None:
+    """Worker processes and Ray actors run numpy envs only: a device env's rollout stays on its device in
+    the trainer's process (``SerialSampler``), where the policy is."""
+    if runner.device is not None:
+        raise ValueError(f"the env's arrays are torch tensors on {runner.device}: its rollouts stay on that "
+                         "device in the trainer's process, not in worker processes or Ray actors (use "
+                         "--num-workers 1 and the process backend)")
+
+
 def _worker_main(
     conn: Any,
     env_fn: EnvFn,
@@ -519,9 +532,7 @@ def _worker_main(
     try:
         policy = pickle.loads(policy_blob)
         runner = EnvRunner(env_fn, num_envs, seed, worker_id, **runner_kwargs)
-        if runner.device is not None:
-            raise ValueError(f"the env's arrays are torch tensors on {runner.device}: its rollouts stay on that "
-                             "device in the trainer's process, not in worker processes (use --num-workers 1)")
+        refuse_device_env(runner)
         conn.send(("ready", None))
     except Exception:
         conn.send(("error", traceback.format_exc()))
