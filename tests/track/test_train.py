@@ -14,7 +14,7 @@ import torch
 
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.cli import main
-from anima.errors import CheckpointError
+from anima.errors import CheckpointError, ConfigError
 from anima.track.config import TrackConfig
 from anima.track.runs import load_tracker, ship_tracker
 from anima.track.train import train_tracker
@@ -144,3 +144,11 @@ def test_backend_and_address_reach_the_ppo_trainer():
     ppo = TrackConfig(clips=("x.amc",), backend="ray", address="10.0.0.1:6379").ppo_config()
     assert (ppo.backend, ppo.address) == ("ray", "10.0.0.1:6379")
     assert TrackConfig(clips=("x.amc",)).ppo_config().backend == "process"
+
+
+def test_physics_reaches_the_tracking_env():
+    # `anima track train --physics warp` must build MuJoCo Warp worlds, not silently MuJoCo C ones
+    assert TrackConfig(clips=("x.amc",), physics="warp").env_config().physics == "warp"
+    assert TrackConfig(clips=("x.amc",)).env_config().physics == "c"
+    with pytest.raises(ConfigError, match="physics must be one of"):
+        TrackConfig(clips=("x.amc",), physics="bullet")

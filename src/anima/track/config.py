@@ -13,7 +13,7 @@ from anima.config import option
 from anima.errors import ConfigError
 from anima.humanoid import PRESETS
 from anima.rl import PPOConfig
-from anima.sim.imitation import RFC_MODES, ImitationConfig
+from anima.sim.imitation import PHYSICS_BACKENDS, RFC_MODES, ImitationConfig
 from anima.sim.rewards import RewardConfig
 
 
@@ -26,6 +26,8 @@ class TrackConfig:
     strict: bool = option(False, "a clip that fails to load is an error instead of a skipped warning")
     rfc: str = option("implicit", "residual forces: implicit or none (explicit works too)")
     residual_force_scale: float = option(100.0, "newtons per unit of residual action")
+    physics: str = option("c", "physics backend: c (MuJoCo C) or warp (MuJoCo Warp, pip install 'anima[warp]'; "
+                               "with --num-workers 1: the rollout stays on Warp's device)")
     future_frames: tuple[int, ...] = option((1, 2, 4, 8, 15), "reference frames ahead in the observation (steps)")
     segment_seconds: float = option(2.0, "start-frame sampling segments (s) weighted by hard-negative sampling")
     hard_negative_rate: float = option(0.2, "step of each segment's failure estimate toward its last iteration's")
@@ -56,6 +58,8 @@ class TrackConfig:
         problems = []
         if self.rfc not in RFC_MODES:
             problems.append(f"rfc must be one of {RFC_MODES}, not {self.rfc!r}")
+        if self.physics not in PHYSICS_BACKENDS:
+            problems.append(f"physics must be one of {PHYSICS_BACKENDS}, not {self.physics!r}")
         if self.humanoid not in PRESETS:
             problems.append(f"humanoid must be a preset {sorted(PRESETS)} (every clip is retargeted onto it)")
         if not 0 < self.hard_negative_rate <= 1 or self.hard_negative_floor <= 0:
@@ -65,8 +69,9 @@ class TrackConfig:
 
     def env_config(self) -> ImitationConfig:
         return ImitationConfig(humanoid=self.humanoid, rfc=self.rfc, residual_force_scale=self.residual_force_scale,
-                               observation="tracking", phase_obs=False, future_frames=self.future_frames,
-                               segment_seconds=self.segment_seconds, reward=self.reward)
+                               physics=self.physics, observation="tracking", phase_obs=False,
+                               future_frames=self.future_frames, segment_seconds=self.segment_seconds,
+                               reward=self.reward)
 
     def ppo_config(self) -> PPOConfig:
         names = {f.name for f in dataclasses.fields(PPOConfig)}
