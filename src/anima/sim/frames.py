@@ -28,9 +28,58 @@ def namespace(x: Any) -> ModuleType:
     """The array functions for ``x``: numpy itself for anything but a torch tensor (so the numpy path
     calls exactly the functions it called before the device path existed), the array-API namespace of
     torch for tensors (array-api-compat: ``xp.sum(x, axis=...)``, ``xp.concat``, ... on any device)."""
-    if isinstance(x, np.ndarray | np.generic):  # the numpy path, tested first: it runs ~60 times a step
+    if type(x) is np.ndarray:  # the numpy path, tested first: it runs ~60 times a step
         return np
     return array_namespace(x) if is_torch_array(x) else np
+
+
+# The numpy path's fast forms of array-API functions that numpy implements as Python wrappers around one
+# C call (np.sum, np.astype, np.stack, np.cumulative_sum): on the env's small arrays a wrapper costs as
+# much as the arithmetic. Each computes what the wrapped call computes, bit for bit.
+def total(x: Any, axis: int | tuple[int, ...]) -> Any:
+    """``xp.sum(x, axis=axis)``."""
+    if type(x) is np.ndarray:
+        return np.add.reduce(x, axis=axis)
+    return namespace(x).sum(x, axis=axis)
+
+
+def cast(x: Any, dtype: Any) -> Any:
+    """``xp.astype(x, dtype)`` (a new array)."""
+    if type(x) is np.ndarray:
+        return x.astype(dtype)
+    return namespace(x).astype(x, dtype)
+
+
+def concat_as(parts: Sequence[Any], axis: int, dtype: Any) -> Any:
+    """``xp.astype(xp.concat(parts, axis=axis), dtype)``; numpy casts while it copies, in one pass."""
+    if type(parts[0]) is np.ndarray:
+        return np.concatenate(parts, axis=axis, dtype=dtype)
+    xp = namespace(parts[0])
+    return xp.astype(xp.concat(parts, axis=axis), dtype)
+
+
+def zero_rows(x: Any, rows: Any) -> Any:
+    """``x`` [N, ...] with the rows where the mask ``rows`` [N] is set zeroed: ``xp.where`` on a device
+    (no branch on its data); numpy writes into ``x`` itself, only when a row is set."""
+    if type(x) is np.ndarray:
+        if rows.any():
+            x[rows] = 0.0
+        return x
+    return namespace(x).where(rows.reshape(-1, *(1,) * (x.ndim - 1)), 0.0, x)
+
+
+def stack(parts: Sequence[Any]) -> Any:
+    """``xp.stack(parts)`` of arrays of one shape."""
+    if type(parts[0]) is np.ndarray:
+        return np.array(parts)
+    return namespace(parts[0]).stack(parts)
+
+
+def cumulative_total(x: Any, axis: int) -> Any:
+    """``xp.cumulative_sum(x, axis=axis)``."""
+    if type(x) is np.ndarray:
+        return np.add.accumulate(x, axis=axis)
+    return namespace(x).cumulative_sum(x, axis=axis)
 
 
 def last_axis(parts: Sequence[Any]) -> Any:
@@ -60,8 +109,11 @@ def conj(q: Any) -> Any:
 def components(v: Any) -> Any:
     """The components of vectors [..., C] laid out first and contiguous, [C, ...]: arithmetic on them
     runs over contiguous memory, which on the env's small arrays is faster than on strided views."""
+    order = (v.ndim - 1, *range(v.ndim - 1))
+    if type(v) is np.ndarray:
+        return np.ascontiguousarray(v.transpose(order))
     xp = namespace(v)
-    moved = xp.permute_dims(v, (v.ndim - 1, *range(v.ndim - 1)))
+    moved = xp.permute_dims(v, order)
     return xp.reshape(moved, moved.shape, copy=True)  # a copy in C order: contiguous
 
 
@@ -127,7 +179,7 @@ def local_quats(body_quat: Any, parent_index: Any) -> Any:
 def angle_between(a: Any, b: Any) -> Any:
     """Rotation angle (rad, in [0, pi]) of a^-1 b, elementwise over leading dims."""
     xp = namespace(a)
-    dot = xp.abs(xp.sum(a * b, axis=-1))
+    dot = xp.abs(total(a * b, axis=-1))
     return 2.0 * xp.acos(xp.minimum(dot, 1.0))
 
 

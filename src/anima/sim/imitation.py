@@ -198,8 +198,7 @@ class ImitationConfig:
 def norm(v: Any) -> Any:
     """Euclidean norms over the last axis; the arithmetic of ``np.linalg.norm(v, axis=-1)``, bit for bit,
     without its argument handling."""
-    xp = frames.namespace(v)
-    return xp.sqrt(xp.sum(v * v, axis=-1))
+    return frames.namespace(v).sqrt(frames.total(v * v, axis=-1))
 
 
 class ImitationVecEnv:
@@ -463,14 +462,13 @@ class ImitationVecEnv:
         clip_end = at_horizon & ~ref.clip_cyclic[self.clip]
         terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
         truncated = ~terminated & at_horizon
-        obs = xp.where(unstable[:, None], 0.0, obs)  # not obs[unstable] = 0: no branch on the device's data
-        reward = xp.where(unstable, 0.0, reward)
+        obs, reward = frames.zero_rows(obs, unstable), frames.zero_rows(reward, unstable)
         flag = self.dtype  # float64 in numpy, the physics' float32 on the device
-        info["sim_unstable"] = xp.astype(unstable, flag)
-        info["clip_end"] = xp.astype(clip_end & ~unstable, flag)
-        info["track/clip"] = xp.astype(self.clip, flag)
-        info["track/segment"] = xp.astype(self.segment, flag)
-        info["track/failed"] = xp.astype(terminated & ~(clip_end & ~unstable), flag)
+        info["sim_unstable"] = frames.cast(unstable, flag)
+        info["clip_end"] = frames.cast(clip_end & ~unstable, flag)
+        info["track/clip"] = frames.cast(self.clip, flag)
+        info["track/segment"] = frames.cast(self.segment, flag)
+        info["track/failed"] = frames.cast(terminated & ~(clip_end & ~unstable), flag)
         return obs, reward, terminated, truncated, info
 
     def _explicit_wrench(self) -> Any:
@@ -522,7 +520,7 @@ class ImitationVecEnv:
 
     def _float32(self, parts: list[Any]) -> Any:
         """The observation parts [n, ...] side by side, as float32."""
-        return self.xp.astype(self.xp.concat(parts, axis=1), self.xp.float32)
+        return frames.concat_as(parts, axis=1, dtype=self.xp.float32)
 
     def _tracking_observation(self, rows: Any, sim: SimState) -> Any:
         """Simulated state and offsets to the next reference frames ``future_frames``, heading frame."""

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from anima.config import option
-from anima.sim.frames import namespace
+from anima.sim.frames import cumulative_total, namespace, stack, total
 
 
 @dataclass(frozen=True)
@@ -64,18 +64,18 @@ class RewardConfig:
 def pose_reward(angle_err: Any, body_weight: Any, k: float) -> Any:
     """``angle_err`` [..., B] rotation angles (rad) of the local body rotations."""
     xp = namespace(angle_err)
-    return xp.exp(-k * xp.sum((body_weight * angle_err) ** 2, axis=-1))
+    return xp.exp(-k * total((body_weight * angle_err) ** 2, axis=-1))
 
 
 def velocity_reward(qvel_err: Any, k: float) -> Any:
     xp = namespace(qvel_err)
-    return xp.exp(-k * xp.sum(qvel_err * qvel_err, axis=-1))
+    return xp.exp(-k * total(qvel_err * qvel_err, axis=-1))
 
 
 def end_effector_reward(ee_err: Any, k: float) -> Any:
     """``ee_err`` [..., E, 3] position errors (m)."""
     xp = namespace(ee_err)
-    return xp.exp(-k * xp.sum(ee_err * ee_err, axis=(-2, -1)))
+    return xp.exp(-k * total(ee_err * ee_err, axis=(-2, -1)))
 
 
 def root_pose_reward(height_err: Any, tilt_angle_err: Any, k_height: float, k_quat: float) -> Any:
@@ -85,18 +85,18 @@ def root_pose_reward(height_err: Any, tilt_angle_err: Any, k_height: float, k_qu
 def root_position_reward(pos_err: Any, k: float) -> Any:
     """``pos_err`` [..., 3] global root position error (m)."""
     xp = namespace(pos_err)
-    return xp.exp(-k * xp.sum(pos_err * pos_err, axis=-1))
+    return xp.exp(-k * total(pos_err * pos_err, axis=-1))
 
 
 def root_velocity_reward(lin_err: Any, ang_err: Any, k_lin: float, k_ang: float) -> Any:
     xp = namespace(lin_err)
-    lin, ang = xp.sum(lin_err * lin_err, axis=-1), xp.sum(ang_err * ang_err, axis=-1)
+    lin, ang = total(lin_err * lin_err, axis=-1), total(ang_err * ang_err, axis=-1)
     return xp.exp(-k_lin * lin - k_ang * ang)
 
 
 def residual_reward(residual_action: Any, k: float) -> Any:
     xp = namespace(residual_action)
-    return xp.exp(-k * xp.sum(residual_action * residual_action, axis=-1))
+    return xp.exp(-k * total(residual_action * residual_action, axis=-1))
 
 
 class WeightedMean:
@@ -108,19 +108,17 @@ class WeightedMean:
         self.names = [name for name in names if weights.get(name, 0.0) > 0]
         self.weights = np.array([weights[name] for name in self.names])
         self.total = max(sum(weights[name] for name in self.names), 1e-12)
-        self._device_weights: dict[tuple, Any] = {}  # the weights per (dtype, device): sent to a device once
+        self._scales: dict[tuple, Any] = {}  # the weights as a column per (dtype, device, ndim): made once
 
     def __call__(self, terms: dict[str, Any]) -> Any:
         if not self.names:
             return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
-        first = terms[self.names[0]]
-        xp = namespace(first)
-        stacked = xp.stack([terms[name] for name in self.names])
-        key = (stacked.dtype, stacked.device)
-        if key not in self._device_weights:
-            self._device_weights[key] = xp.asarray(self.weights, dtype=stacked.dtype, device=key[1])
-        scale = xp.reshape(self._device_weights[key], (-1, *(1,) * (stacked.ndim - 1)))
-        return xp.cumulative_sum(stacked * scale, axis=0)[-1] / self.total
+        stacked = stack([terms[name] for name in self.names])
+        key = (stacked.dtype, stacked.device, stacked.ndim)
+        if key not in self._scales:
+            column = namespace(stacked).asarray(self.weights, dtype=stacked.dtype, device=stacked.device)
+            self._scales[key] = column.reshape(-1, *(1,) * (stacked.ndim - 1))
+        return cumulative_total(stacked * self._scales[key], axis=0)[-1] / self.total
 
 
 def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
