@@ -60,3 +60,17 @@ def test_components_are_the_last_axis_first_and_contiguous(values):
     assert moved.shape == (3, 5, 4) and moved.flags.c_contiguous
     assert np.array_equal(moved[2], values[..., 2])
     assert np.array_equal(frames.components(torch.tensor(values)).numpy(), moved)
+
+
+def test_gather_takes_the_indexed_entries_along_the_axis(values):
+    index = np.array([2, 0, 2])
+    assert np.array_equal(frames.gather(values, index, axis=1), values[:, index])
+    assert np.array_equal(frames.gather(values, index, axis=-2), values[..., index, :])
+    on_torch = frames.gather(torch.tensor(values), torch.tensor(index), axis=-2)
+    assert np.array_equal(on_torch.numpy(), values[..., index, :])
+
+
+def test_total_over_a_short_last_axis_adds_in_numpys_order():
+    """Sums whose bits depend on the order of the additions: 1e16 + 1 - 1e16 is 0 from the left."""
+    x = np.array([[[1e16, 1.0, -1e16, 1.0]] * 2] * 2)
+    assert frames.total(x, axis=-1).tolist() == np.sum(x, axis=-1).tolist() == [[1.0, 1.0]] * 2

@@ -37,10 +37,26 @@ def namespace(x: Any) -> ModuleType:
 # C call (np.sum, np.astype, np.stack, np.cumulative_sum): on the env's small arrays a wrapper costs as
 # much as the arithmetic. Each computes what the wrapped call computes, bit for bit.
 def total(x: Any, axis: int | tuple[int, ...]) -> Any:
-    """``xp.sum(x, axis=axis)``."""
+    """``xp.sum(x, axis=axis)``. On numpy, a short last axis (the 3 or 4 components of vectors or
+    quaternions, in arrays of many of them) is summed by whole-array additions: numpy's reduce runs one
+    inner loop per vector there, several times slower; it adds a short axis from its first element on, so
+    the same additions in the same order give the same bits."""
     if type(x) is np.ndarray:
+        if axis == -1 and x.ndim > 2 and 1 < x.shape[-1] <= 4:
+            out = x[..., 0] + x[..., 1]
+            for i in range(2, x.shape[-1]):
+                out += x[..., i]
+            return out
         return np.add.reduce(x, axis=axis)
     return namespace(x).sum(x, axis=axis)
+
+
+def gather(x: Any, index: Any, axis: int) -> Any:
+    """``xp.take(x, index, axis=axis)`` (``x[..., index, ...]``); numpy's take is several times faster
+    than its fancy indexing on the env's small arrays."""
+    if type(x) is np.ndarray:
+        return x.take(index, axis=axis)
+    return namespace(x).take(x, index, axis=axis)
 
 
 def cast(x: Any, dtype: Any) -> Any:
@@ -173,7 +189,7 @@ def dehead(q: Any, heading: Any = None) -> Any:
 def local_quats(body_quat: Any, parent_index: Any) -> Any:
     """Each non-root body's orientation relative to its parent, [..., J-1, 4] (``parent_index``: an index
     array in the namespace of ``body_quat``)."""
-    return conj_mul(body_quat[..., parent_index[1:], :], body_quat[..., 1:, :])
+    return conj_mul(gather(body_quat, parent_index[1:], axis=-2), body_quat[..., 1:, :])
 
 
 def angle_between(a: Any, b: Any) -> Any:

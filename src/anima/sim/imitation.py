@@ -492,7 +492,7 @@ class ImitationVecEnv:
         frames) holds that bone clear of it."""
         f = self.ref.index(self.t, self.clip)[0] if f is None else f
         touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
-        clear = self.ref.bone_low[f][:, self.fall_joints] > self.cfg.contact_allowance
+        clear = frames.gather(self.ref.bone_low[f], self.fall_joints, axis=1) > self.cfg.contact_allowance
         return self.xp.any(touching & clear, axis=1)
 
     # -- features ---------------------------------------------------------------------------------------
@@ -549,7 +549,7 @@ class ImitationVecEnv:
         pos, quat = phys.xpos[:, self.bodies], phys.xquat[:, self.bodies]
         rq, rv = ref.qpos[f], ref.qvel[f]
         local = frames.local_quats(quat, self.parent_index)
-        ee = frames.turn(pos[:, self.ee_index] - pos[:, :1], sim.cos[:, None], sim.sin[:, None])
+        ee = frames.turn(frames.gather(pos, self.ee_index, axis=1) - pos[:, :1], sim.cos[:, None], sim.sin[:, None])
         terms = {
             "pose": pose_reward(frames.angle_between(local, ref.local_quat[f]), self.body_pose_weight, k.k_pose),
             "ee": end_effector_reward(ee - ref.ee_local[f], k.k_ee),
@@ -571,7 +571,7 @@ class ImitationVecEnv:
         reward = self._reward_mean(terms)
         info = {f"reward/{name}": value for name, value in terms.items()}
         info["reward/imitation"] = self._imitation_mean(terms)
-        info["joint_error"] = norm(pos - (ref.body_pos[f] + shift[:, None])).mean(-1)
+        info["joint_error"] = frames.total(norm(pos - (ref.body_pos[f] + shift[:, None])), axis=-1) / pos.shape[1]
         info.update(self._residual_magnitudes())
         return reward, info
 

@@ -40,9 +40,11 @@ DERIVED_FIELDS = ("xpos", "xquat", "xipos", "sensordata", "subtree_com", "cvel")
 
 
 def runaway(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """Worlds [N] whose state is non-finite or faster than any body moves."""
+    """Worlds [N] whose state is non-finite or faster than any body moves (|v| <= MAX_SPEED is false for
+    a non-finite velocity too, so one comparison checks both)."""
     with np.errstate(invalid="ignore"):
-        return ~(np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1)) | (np.abs(qvel).max(1) > MAX_SPEED)
+        return ~(np.logical_and.reduce(np.isfinite(qpos), axis=1)
+                 & np.logical_and.reduce(np.abs(qvel) <= MAX_SPEED, axis=1))
 
 
 def body_velocities(physics, body_ids: np.ndarray | slice, root_id: int,
@@ -73,13 +75,13 @@ class BatchPhysics:
     def step(self, nstep: int) -> np.ndarray:
         """Advance every world ``nstep`` substeps with the current inputs; derived arrays then describe
         the new state. Returns the worlds that blew up [N] (their state is not to be trusted)."""
-        before = self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT].sum(1)
+        before = np.add.reduce(self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT], axis=1)
         failed = np.zeros(self.num_worlds, bool)
         try:
             self.batch.step(nstep=nstep, stage=self.stage)
         except mjbatch.SimulationError as exc:  # a MuJoCo error in some worlds: the others ran to completion
             failed[exc.ids] = True
-        reset = self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT].sum(1) > before
+        reset = np.add.reduce(self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT], axis=1) > before
         return failed | reset | runaway(self.qpos, self.qvel)
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:

@@ -68,8 +68,9 @@ class Reference:
         In the namespace of the arrays (numpy, or torch after :meth:`on`); on torch without a branch on the
         data: a non-cyclic clip's offset is 0 times its displacement, which adds to positions as exactly 0."""
         xp, where = frames.namespace(self.qpos), self.qpos.device
-        t = xp.asarray(t, device=where)
-        clip = xp.broadcast_to(xp.asarray(clip, device=where), t.shape)
+        t, clip = xp.asarray(t, device=where), xp.asarray(clip, device=where)
+        if clip.shape != t.shape:  # the env's calls have them of one shape: broadcast_to costs as much as the rest
+            clip = xp.broadcast_to(clip, t.shape)
         start, length = self.clip_start[clip], self.clip_frames[clip]
         cyclic = self.clip_cyclic[clip]
         if xp is np and not cyclic.any():  # numpy skips the offsets (a device path never branches on data)
