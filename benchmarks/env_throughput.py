@@ -15,9 +15,11 @@ the same states with no env around it (the backend's own floor).
 
 The line before it is the env's own cost: the time per batched step outside the physics call (the
 physics call timed inside the env round), the number that speed work on observations, rewards and resets
-moves. ``--clock cpu`` times with this process's CPU time instead of wall time: on a machine shared with other
-jobs, the share of a core each round gets changes from second to second, and the CPU time of the process
-does not count the time it waited (cache and memory contention still count).
+moves, with the part of it spent in resets (``reset_one``, one world at a time as the rollout runner
+calls it) and the resets per step. ``--clock cpu`` times with this process's CPU time instead of wall
+time: on a machine shared with other jobs, the share of a core each round gets changes from second to
+second, and the CPU time of the process does not count the time it waited (cache and memory contention
+still count).
 """
 
 from __future__ import annotations
@@ -38,11 +40,12 @@ CLOCKS: dict[str, Clock] = {"wall": time.perf_counter, "cpu": time.process_time}
 def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
               clock: Clock = time.perf_counter) -> tuple[float, dict[str, np.ndarray]]:
     """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...].
-    ``env_round.outside_physics`` holds the time per batched step spent outside the physics call."""
+    ``env_round.outside_physics`` holds the time per batched step spent outside the physics call,
+    ``env_round.resets`` the part of it spent in ``reset_one`` and ``env_round.reset_count`` the resets."""
     phys = env.physics
     record = {name: [] for name in ("qpos", "qvel", "ctrl", "qfrc_applied")}
     actions = (0.05 * rng.standard_normal((steps, env.num_envs, *env.action_space.shape))).astype(np.float32)
-    elapsed, in_physics = 0.0, [0.0]
+    elapsed, in_physics, in_resets, count = 0.0, [0.0], 0.0, 0
     physics_step = phys.step
 
     def timed_physics_step(nstep: int) -> np.ndarray:
@@ -63,9 +66,13 @@ def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
         t2 = clock()
         for i in np.flatnonzero(term | trunc):
             env.reset_one(i)
-        elapsed += (t1 - t0) + (clock() - t2)
+            count += 1
+        t3 = clock()
+        elapsed += (t1 - t0) + (t3 - t2)
+        in_resets += t3 - t2
     del phys.step
     env_round.outside_physics = (elapsed - in_physics[0]) / steps
+    env_round.resets, env_round.reset_count = in_resets / steps, count / steps
     return steps * env.num_envs / elapsed, {name: np.array(v) for name, v in record.items()}
 
 
@@ -105,11 +112,13 @@ def measure(env: ImitationVecEnv, backend: BatchPhysics, rounds: int, steps: int
     rng = np.random.default_rng(0)
     env_round(env, 20, rng)  # warm-up
     env_rates, raw_rates, batch_rates = [], [], []
-    measure.outside_physics = []
+    measure.outside_physics, measure.resets, measure.reset_count = [], [], []
     for _ in range(rounds):
         rate, states = env_round(env, steps, rng, clock)
         env_rates.append(rate)
         measure.outside_physics.append(env_round.outside_physics)
+        measure.resets.append(env_round.resets)
+        measure.reset_count.append(env_round.reset_count)
         raw_rates.append(raw_round(env.model, states, env.cfg.substeps, datas, clock))
         batch_rates.append(batch_round(backend, states, env.cfg.substeps, clock))
     ratio = float(np.median(np.array(env_rates) / np.array(raw_rates)))
@@ -132,7 +141,8 @@ def main() -> None:
     print(f"mujoco.batch alone (same states): {b:,.0f} policy steps/s, ratio to raw {b / r:.3f}")
     print(f"env (1 worker, {args.envs} worlds): {e:,.0f} policy steps/s, ratio to batch alone {e / b:.3f}")
     print(f"env time outside the physics call (observation, reward, resets): "
-          f"{np.median(measure.outside_physics) * 1e3:.2f} ms per batched step")
+          f"{np.median(measure.outside_physics) * 1e3:.2f} ms per batched step, of which resets "
+          f"{np.median(measure.resets) * 1e3:.2f} ms ({np.median(measure.reset_count):.2f} resets per step)")
     print(f"ratio: {ratio:.3f}")
 
 

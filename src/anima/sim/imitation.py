@@ -386,10 +386,11 @@ class ImitationVecEnv:
             segment, start = 0, 0
         self.clip[i], self.segment[i] = int(self.segment_clip[segment]), segment
         self.episode_start[i] = self.t[i] = start
-        qpos, qvel = self._start_state([start], self.clip[i])
+        world = slice(i, i + 1)  # rows of one world as views, not gathered copies
+        qpos, qvel = self._start_state(self.t[world], self.clip[world])
         self.set_state(i, qpos[0], qvel[0])
         self._residual[i] = 0.0
-        return self._observation(self.xp.asarray([i], device=self.t.device))[0]
+        return self._observation(world)[0]
 
     def _start_state(self, start: Any, clip: Any) -> tuple[Any, Any]:
         """(qpos, qvel) [n, ...] of the reference at frames ``start`` of clips ``clip``, root offset added."""
