@@ -138,7 +138,7 @@ def test_shipped_checkpoints_load_and_are_small(scene):
     from anima.traj.commands import resolve_checkpoint
 
     path = resolve_checkpoint(None, scene)
-    assert path.stat().st_size < 2_000_000
+    assert path.stat().st_size < 4_500_000  # d_model 128 in float16: ~3.3 MB of model, ~0.5 MB of sampler
     fc = load_forecast(path)
     assert fc.sampler is not None and fc.sampler.k == 20
 

@@ -27,6 +27,7 @@ from anima.atomic import atomic_write_text
 from anima.checkpoint import load_checkpoint, save_checkpoint
 from anima.config import config_from_dict, config_to_dict
 from anima.errors import CheckpointError, ConfigError
+from anima.memory import return_freed_memory
 from anima.traj import losses
 from anima.traj.batching import Batch, collate, plan_batches
 from anima.traj.config import ModelConfig, TrainConfig
@@ -212,6 +213,7 @@ class _Run:
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.params, 10.0)
         self.optim.step()
+        return_freed_memory()  # the step's temporaries vary in size: without this, RSS grows to many GB
         return terms
 
     def run_epoch(self, train_w: list[Window], sizes: np.ndarray, progress: bool) -> tuple[dict, bool]:
