@@ -74,3 +74,23 @@ def test_total_over_a_short_last_axis_adds_in_numpys_order():
     """Sums whose bits depend on the order of the additions: 1e16 + 1 - 1e16 is 0 from the left."""
     x = np.array([[[1e16, 1.0, -1e16, 1.0]] * 2] * 2)
     assert frames.total(x, axis=-1).tolist() == np.sum(x, axis=-1).tolist() == [[1.0, 1.0]] * 2
+
+
+def test_constant_is_made_once_per_kind_of_array():
+    like = np.zeros(2, np.float32)
+    signs = frames.constant((1.0, -1.0), like)
+    assert signs.dtype == np.float32 and signs.tolist() == [1.0, -1.0]
+    assert frames.constant((1.0, -1.0), like) is signs
+    on_torch = frames.constant((1.0, -1.0), torch.zeros(2, dtype=torch.float64))
+    assert on_torch.dtype == torch.float64 and on_torch.tolist() == [1.0, -1.0]
+
+
+def test_reversed_components_and_dehead_on_both_kinds():
+    q = np.array([[1.0, 2.0, 3.0, 4.0]])
+    assert frames.reversed_components(q).tolist() == [[4.0, 3.0, 2.0, 1.0]]
+    assert frames.reversed_components(torch.tensor(q)).tolist() == [[4.0, 3.0, 2.0, 1.0]]
+    quats = np.random.default_rng(5).standard_normal((6, 4))
+    quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+    swing = frames.dehead(quats)
+    assert np.allclose(swing[:, 3], 0.0, atol=1e-12) and np.all(swing[:, 0] >= 0)  # no twist left, w >= 0
+    assert np.allclose(frames.dehead(torch.tensor(quats)).numpy(), swing, atol=1e-12)

@@ -22,6 +22,8 @@ import numpy as np
 from array_api_compat import array_namespace, is_torch_array
 
 CONJ_SIGNS = (1.0, -1.0, -1.0, -1.0)
+DEHEAD_SIGNS = (-1.0, -1.0, 1.0, 1.0)  # of q's components reversed (z, y, x, w) in dehead
+_CONSTANTS: dict[tuple, Any] = {}  # constant() per (values, array kind, dtype, device): made once
 
 
 def namespace(x: Any) -> ModuleType:
@@ -118,8 +120,22 @@ def mul(a: Any, b: Any) -> Any:
                       aw * bz + ax * by - ay * bx + az * bw])
 
 
+def constant(values: tuple[float, ...], like: Any) -> Any:
+    """``values`` as an array in the namespace, dtype and device of ``like``: made once per kind of array,
+    so a step neither builds it again nor sends it to a device again."""
+    key = (values, type(like), like.dtype, like.device)
+    if key not in _CONSTANTS:
+        _CONSTANTS[key] = namespace(like).asarray(values, dtype=like.dtype, device=like.device)
+    return _CONSTANTS[key]
+
+
+def reversed_components(v: Any) -> Any:
+    """``v`` [..., C] with its components in reverse order (a view on numpy)."""
+    return v[..., ::-1] if type(v) is np.ndarray else namespace(v).flip(v, axis=-1)
+
+
 def conj(q: Any) -> Any:
-    return q * namespace(q).asarray(CONJ_SIGNS, device=q.device)
+    return q * constant(CONJ_SIGNS, q)
 
 
 def components(v: Any) -> Any:
@@ -180,9 +196,10 @@ def dehead(q: Any, heading: Any = None) -> Any:
     ``yaw(q)`` when the caller has it already."""
     xp = namespace(q)
     half = -0.5 * (yaw(q) if heading is None else heading)
-    hw, hz = xp.cos(half), xp.sin(half)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = last_axis([hw * w - hz * z, hw * x - hz * y, hw * y + hz * x, hw * z + hz * w])
+    hw, hz = xp.cos(half)[..., None], xp.sin(half)[..., None]
+    # (hw w - hz z, hw x - hz y, hw y + hz x, hw z + hz w) in three whole-array operations, bit for bit:
+    # a product with -hz added is exactly the product with hz subtracted
+    out = hw * q + hz * constant(DEHEAD_SIGNS, q) * reversed_components(q)
     return out * positive_w(out)
 
 

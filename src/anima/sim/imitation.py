@@ -114,7 +114,8 @@ class SimState:
         qpos, qvel = physics.qpos[rows], physics.qvel[rows]
         heading = frames.yaw(qpos[:, 3:7])
         xp = frames.namespace(qpos)
-        cos, sin = xp.cos(-heading), xp.sin(-heading)
+        back = -heading  # the angle that turns world vectors into the heading frame
+        cos, sin = xp.cos(back), xp.sin(back)
         return cls(qpos, qvel, heading, cos, sin, frames.dehead(qpos[:, 3:7], heading),
                    frames.turn(qvel[:, :3], cos, sin))
 
