@@ -78,7 +78,13 @@ def choose_and_ship(scene: str, run: Path, ship: bool) -> None:
     from anima.traj.train import export_pretrained
 
     log = run / "stderr.log"
-    val = {st: score(scene, run / f"{st}_best.ckpt", "val", log) for st in ("stage1", "stage2")}
+    stages = ("stage1", "stage2")
+    recorded = RESULTS / f"{scene}_val.json"
+    newest = max((run / f"{st}_best.ckpt").stat().st_mtime for st in stages)
+    if recorded.is_file() and recorded.stat().st_mtime > newest:  # scored after the last training: reuse
+        val = {st: json.loads(recorded.read_text())[st] for st in stages}
+    else:
+        val = {st: score(scene, run / f"{st}_best.ckpt", "val", log) for st in stages}
     chosen = min(val, key=lambda st: val[st]["ade"] + val[st]["fde"])
     record(f"{scene}_val", {"chosen": chosen, **val})
     if not ship:
