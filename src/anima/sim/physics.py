@@ -4,8 +4,9 @@ Envs see only this interface: state and input arrays ``[N, ...]`` (``qpos``, ``q
 ``qfrc_applied``, ``xfrc_applied``) that they read and write in place, derived arrays refreshed at the
 new state by :meth:`step` (``xpos``, ``xquat``, ``xipos``, ``sensordata``, ``subtree_com``; with
 ``velocities=True`` also ``cvel``, from which :func:`body_velocities` gives body velocities), :meth:`step`
-itself, and :meth:`set_state` for resets. Nothing else of MuJoCo leaks into observations, rewards or PPO, so a GPU
-backend (MuJoCo Warp) can implement the same attributes on device arrays.
+itself, and :meth:`set_state` for resets (derived arrays of the worlds it set are current when next read).
+Nothing else of MuJoCo leaks into observations, rewards or PPO, so a GPU backend (MuJoCo Warp) can
+implement the same attributes on device arrays.
 
 :class:`BatchPhysics` is the CPU backend: ``mujoco.batch.Batch`` keeps every world's integration state
 (qpos, qvel, warmstart, inputs) in rows and steps all of them in C with one Python call, bit-identical to a
@@ -58,17 +59,43 @@ def body_velocities(physics, body_ids: np.ndarray | slice, root_id: int,
     return cvel[..., 3:] + frames.cross(cvel[..., :3], lever)
 
 
+class Derived:
+    """A derived array of :class:`BatchPhysics`, current when read: worlds whose state was set since the
+    last step are computed first, all in one forward call. A reset thus costs no forward when nothing
+    reads a derived array before the next step (which computes them for every world): the imitation
+    observation reads only qpos and qvel."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, physics: BatchPhysics | None, owner: type | None = None) -> np.ndarray:
+        if physics is None:
+            return self
+        if physics.stale:
+            physics.refresh(sorted(physics.stale))
+        return physics.derived[self.name]
+
+
 class BatchPhysics:
     """N worlds of ``model`` stepped by ``mujoco.batch`` on ``nthread`` threads (1 per rollout worker).
     ``velocities``: also make the velocity stage (``cvel``) current after every step and reset."""
+
+    xpos = Derived()
+    xquat = Derived()
+    xipos = Derived()
+    sensordata = Derived()
+    subtree_com = Derived()
+    cvel = Derived()
 
     def __init__(self, model: mujoco.MjModel, num_worlds: int, nthread: int = 1, velocities: bool = False):
         self.model = model
         self.num_worlds = num_worlds
         self.stage = mujoco.mjtStage.mjSTAGE_VEL if velocities else mujoco.mjtStage.mjSTAGE_POS
         self.batch = mjbatch.Batch(model, num_worlds, nthread=nthread)
-        for name in STATE_FIELDS + DERIVED_FIELDS:
+        for name in STATE_FIELDS:
             setattr(self, name, self.batch.bind(name))
+        self.derived = {name: self.batch.bind(name) for name in DERIVED_FIELDS}
+        self.stale: set[int] = set()  # worlds set since their derived arrays were last computed
         self.batch.reset(stage=self.stage)
         self._fresh_row = self.batch.state[0].copy()  # a world's state after a reset: zero inputs, no warmstart
 
@@ -77,6 +104,7 @@ class BatchPhysics:
         the new state. Returns the worlds that blew up [N] (their state is not to be trusted)."""
         before = np.add.reduce(self.batch.warning[:, BAD_STATE_COLUMNS, WARNING_COUNT], axis=1)
         failed = np.zeros(self.num_worlds, bool)
+        self.stale.clear()  # the step computes every world's derived arrays at its new state
         try:
             self.batch.step(nstep=nstep, stage=self.stage)
         except mjbatch.SimulationError as exc:  # a MuJoCo error in some worlds: the others ran to completion
@@ -85,20 +113,25 @@ class BatchPhysics:
         return failed | reset | runaway(self.qpos, self.qvel)
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Put worlds ``ids`` at (qpos, qvel) with zero inputs and a fresh solver warmstart."""
+        """Put worlds ``ids`` at (qpos, qvel) with zero inputs and a fresh solver warmstart; their derived
+        arrays are computed when next read (:class:`Derived`)."""
         ids = np.asarray(ids, dtype=np.int64)
         self.batch.state[ids] = self._fresh_row  # what batch.reset writes, without resetting the whole MjData
         self.batch.warning[ids] = 0  # as a reset clears them: MuJoCo's own resets (bad states) set them to 1
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
-        self.batch.forward(ids, stage=self.stage)
+        self.stale.update(ids.tolist())
 
     def refresh(self, ids: np.ndarray) -> None:
-        """Recompute derived arrays after a direct write to the state of worlds ``ids``."""
-        self.batch.forward(np.asarray(ids, dtype=np.int64), stage=self.stage)
+        """Recompute derived arrays after a direct write to the state of worlds ``ids`` (sorted, unique)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        self.stale.difference_update(ids.tolist())
+        self.batch.forward(ids, stage=self.stage)
 
     def data(self, world: int) -> mujoco.MjData:
         """A materialized copy of one world (to render it or hand it to any MuJoCo function)."""
+        if self.stale:
+            self.refresh(sorted(self.stale))
         return self.batch.get_data(world)
 
 
