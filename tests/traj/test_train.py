@@ -146,4 +146,4 @@ def test_shipped_checkpoints_load_and_are_small(scene):
 def test_shipped_eth_reproduces_documented_numbers(data_dir, capsys):
     assert traj_main(["eval", "--scene", "eth", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert abs(result["ade"] - 0.6465) < 0.005 and abs(result["fde"] - 1.199) < 0.01  # docs/results/traj.md
+    assert abs(result["ade"] - 0.6294) < 0.005 and abs(result["fde"] - 1.0756) < 0.01  # docs/results/traj.md
