@@ -71,8 +71,7 @@ class Derived:
     def __get__(self, physics: BatchPhysics | None, owner: type | None = None) -> np.ndarray:
         if physics is None:
             return self
-        if physics.stale:
-            physics.refresh(sorted(physics.stale))
+        physics.refresh_stale()
         return physics.derived[self.name]
 
 
@@ -128,10 +127,14 @@ class BatchPhysics:
         self.stale.difference_update(ids.tolist())
         self.batch.forward(ids, stage=self.stage)
 
-    def data(self, world: int) -> mujoco.MjData:
-        """A materialized copy of one world (to render it or hand it to any MuJoCo function)."""
+    def refresh_stale(self) -> None:
+        """Compute the derived arrays of the worlds set since the last step (one forward for all of them)."""
         if self.stale:
             self.refresh(sorted(self.stale))
+
+    def data(self, world: int) -> mujoco.MjData:
+        """A materialized copy of one world (to render it or hand it to any MuJoCo function)."""
+        self.refresh_stale()
         return self.batch.get_data(world)
 
 
