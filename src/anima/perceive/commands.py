@@ -35,13 +35,43 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_refine(args: argparse.Namespace) -> int:
+    import torch
+
+    from anima.config import run_config_from_args
+    from anima.perceive import models
+    from anima.perceive.config import RefineConfig
+    from anima.perceive.humaneva import load_humaneva
+    from anima.perceive.refine_train import load_data, train_refiner
+    from anima.perceive.tracked import load_tracked
+
+    cfg = run_config_from_args(RefineConfig, args, Path(args.out) / "config.json")
+    torch.set_num_threads(cfg.threads)
+    print(f"perceive train-refine: {cfg} -> {args.out}", flush=True)
+    humaneva = load_humaneva()
+    rate = load_tracked(args.tracker).fps  # the samples are at the tracker's rate, as the pipeline makes them
+    data = load_data(models.kinpose(args.run).model, humaneva.train, humaneva.val, models.cameras(), cfg, rate,
+                     models.refine_cache_path())
+    print(f"{len(data.train)} training and {len(data.val)} validation frames at {rate:g} Hz", flush=True)
+
+    def progress(rec: dict) -> None:
+        print(f"step {rec['step']} ({rec['seconds']:.0f} CPU s): loss {rec['train_loss']:.4f}, "
+              f"val {rec['val_mpjpe_mm']:.1f} mm (best {rec['best_val_mpjpe_mm']:.1f})", flush=True)
+
+    payload = train_refiner(cfg, data, args.out, resume=args.resume, progress=progress)
+    print(f"{payload['step']} steps, {payload['seconds']:.0f} CPU s, best validation MPJPE {payload['best_val']:.1f} "
+          f"mm (unrefined {payload['val_unrefined_mm']:.1f} mm)")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from anima.checkpoint import load_checkpoint
-    from anima.perceive.models import SHIPPED_KINPOSE
+    from anima.perceive.models import SHIPPED_KINPOSE, SHIPPED_REFINER
+    from anima.perceive.refine import FORMAT as REFINE_FORMAT
     from anima.perceive.train import export_weights
 
     payload = load_checkpoint(Path(args.run) / "checkpoint.pt")
-    out = args.output or SHIPPED_KINPOSE
+    out = args.output or (SHIPPED_REFINER if payload.get("format") == REFINE_FORMAT else SHIPPED_KINPOSE)
     export_weights(payload, out)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): step {payload['step']}, {payload['seconds']:.0f} CPU s, "
           f"best validation MPJPE {payload['best_val']:.1f} mm")
@@ -85,24 +115,33 @@ def _eval_tracked(args: argparse.Namespace, kinpose, takes: list) -> int:
     from anima.perceive.tracked import ROWS, evaluate_tracked, load_tracked
 
     tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals,
-                           smoothing_s=args.smoothing)
+                           smoothing_s=args.smoothing, refiner=_refiner(args))
     progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     res = evaluate_tracked(kinpose.model, tracker, takes, models.cameras(), args.input, kinpose.sole_offset_m,
                            progress)
     out = {"dataset": args.dataset, "model": args.model, "input": args.input, "split": args.split,
-           "tracker": args.tracker, **res}
+           "tracker": args.tracker, "refiner": args.refiner if args.refine else None, **res}
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"KinPose + universal tracker on HumanEva-I {args.split} ({args.input} input), at {res['rate_hz']:g} Hz: "
+    refined = " + refinement" if args.refine else ""
+    print(f"KinPose{refined} + universal tracker on HumanEva-I {args.split} ({args.input} input), "
+          f"at {res['rate_hz']:g} Hz: "
           f"{res['sequences']} sequences, {res['frames']} frames, {res['resets']} resets "
           f"({res['resets_per_minute']:.1f} per minute), residual force {res['residual_force_n']:.0f} N, "
           f"{res['fps']:.0f} fps policy + simulation ({res['fps_pipeline']:.0f} with lifting and IK; "
           "one core, CPU time)")
     for scope, pick in (("Walk+Jog+Box", lambda t: t), ("all actions", lambda t: t["all_actions"])):
         print(f" {scope}:")
-        _print_table({row: pick(res["rows"][row]) for row in ROWS})
+        _print_table({row: pick(res["rows"][row]) for row in ROWS if row in res["rows"]})
     return 0
+
+
+def _refiner(args: argparse.Namespace):
+    """The refinement unit of ``--refine`` (``--refiner``, else the shipped one), or None."""
+    from anima.perceive import models
+
+    return models.refiner(args.refiner, args.refine_iterations) if args.refine else None
 
 
 def _cameras(args: argparse.Namespace) -> int:
@@ -158,15 +197,17 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
     """The tracked part of ``perceive run``: follow, write the video (and poses), and the metrics."""
+    from anima.perceive.refine import evidence_of
     from anima.perceive.run import resample, tracked_video_frames, write_poses
     from anima.perceive.tracked import load_tracked, sequence_rows, track
     from anima.render import write_video
 
-    tracker = load_tracked(args.tracker, smoothing_s=args.smoothing)
-    seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem)
+    tracker = load_tracked(args.tracker, smoothing_s=args.smoothing, refiner=_refiner(args))
+    seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem,
+                evidence=evidence_of(data.keypoints, data.confidence, data.camera, data.fps, tracker.fps))
     if args.out_npz:
         write_poses(args.out_npz, seq.sim_joints, tracker.fps)
-    title = f"KinPose + universal tracker: {Path(args.keypoints).name}"
+    title = f"KinPose{' + refinement' if args.refine else ''} + universal tracker: {Path(args.keypoints).name}"
     out = {"frames": write_video(args.output, tracked_video_frames(tracker, data, seq, title), tracker.fps),
            "rate_hz": tracker.fps, "resets": len(seq.resets), "residual_force_n": seq.residual_force_n}
     if data.gt is not None:
@@ -177,17 +218,25 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
     return out
 
 
-def _add_smoothing_flag(parser: argparse.ArgumentParser) -> None:
+def _add_tracked_flags(parser: argparse.ArgumentParser) -> None:
     from anima.perceive.config import TRACKED_SMOOTHING_S
 
+    parser.add_argument("--tracker", default="tracker",
+                        help="--model tracked: the tracker (shipped name, run, checkpoint)")
     parser.add_argument("--smoothing", type=float, default=TRACKED_SMOOTHING_S,
                         help="--model tracked: Gaussian sigma (s) on the estimate before IK (default: the one "
                              "picked on the validation carve)")
+    parser.add_argument("--refine", action="store_true",
+                        help="--model tracked: refine the IK pose on the keypoints (SimPoE's refinement unit) "
+                             "before tracking; adds the rows refined, refined_bones")
+    parser.add_argument("--refiner", default=None, help="--refine: the unit (run or checkpoint; default: shipped)")
+    parser.add_argument("--refine-iterations", type=int, default=None,
+                        help="--refine: iterations (default: the number it was trained with)")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.perceive.config import DATASETS, INPUTS, MODELS, TrainConfig
+    from anima.perceive.config import DATASETS, INPUTS, MODELS, RefineConfig, TrainConfig
 
     top = subparsers.add_parser("perceive", help="3D human motion from 2D keypoints (KinPose, + universal tracker)")
     sub = top.add_subparsers(dest="perceive_command", metavar="ACTION")
@@ -203,7 +252,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_flags(p, TrainConfig)
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("export", help="the validation-picked weights of a run as a small model file")
+    p = sub.add_parser("train-refine", help="pretrain SimPoE's refinement unit (MSE) on KinPose's IK'd estimates",
+                       epilog="example: anima perceive train-refine --minutes 10 --out runs/refine")
+    p.add_argument("--dataset", choices=DATASETS, default="humaneva")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    p.add_argument("--run", default=None, help="the KinPose whose estimates it refines (default: the shipped one)")
+    p.add_argument("--tracker", default="tracker", help="the tracker whose rate the samples take")
+    add_config_flags(p, RefineConfig)
+    p.set_defaults(func=_train_refine)
+
+    p = sub.add_parser("export", help="the validation-picked weights of a run (KinPose or refinement unit) as a "
+                                      "small model file")
     p.add_argument("run", help="run directory (its checkpoint.pt; a run still training is fine)")
     p.add_argument("-o", "--output", type=Path, default=None, help="output file (default: the shipped model)")
     p.set_defaults(func=_export)
@@ -216,13 +276,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--input", choices=INPUTS, default="clean", help="GT 2D keypoints, or with detector corruption")
     p.add_argument("--split", choices=("test", "val"), default="test",
                    help="test: Validate/S1-3; val: the validation carve of Train (make choices there)")
-    p.add_argument("--tracker", default="tracker", help="--model tracked: the tracker (shipped name, run, checkpoint)")
     p.add_argument("--residual", action=argparse.BooleanOptionalAction, default=True,
                    help="--model tracked: the tracker's residual forces (--no-residual: none)")
     p.add_argument("--angle-residuals", action=argparse.BooleanOptionalAction, default=True,
                    help="--model tracked: the tracker's residual target angles (--no-angle-residuals: PD to the "
                         "reference)")
-    _add_smoothing_flag(p)
+    _add_tracked_flags(p)
     p.add_argument("--verbose", action="store_true", help="one progress line per sequence on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_eval)
@@ -236,8 +295,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--run", default=None, help="run directory or checkpoint (default: the shipped model)")
     p.add_argument("--model", choices=MODELS, default="kinematic",
                    help="tracked: the simulated humanoid (30 Hz) beside the kinematic estimate")
-    p.add_argument("--tracker", default="tracker", help="--model tracked: the tracker (shipped name, run, checkpoint)")
-    _add_smoothing_flag(p)
+    _add_tracked_flags(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (with gt_3d: the metrics of eval)")
     p.set_defaults(func=_run)
 

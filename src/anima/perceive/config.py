@@ -43,3 +43,29 @@ class TrainConfig:
             raise ConfigError("noisy_fraction in [0, 1], cmu_fraction in [0, 1), cmu_views >= 0")
         if not self.widths or any(w < 1 for w in self.widths):
             raise ConfigError(f"widths must be positive integers, got {self.widths}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RefineConfig:
+    """Everything ``anima perceive train-refine`` needs (the refinement unit, :mod:`anima.perceive.refine_train`)."""
+
+    seed: int = option(0, "random seed (init, batches, training corruption)")
+    minutes: float = option(10.0, "training CPU minutes (process time)")
+    max_steps: int | None = option(None, "also stop after this many steps (tests, fixed budgets)")
+    steps_per_round: int = option(100, "optimizer steps between a validation check and a checkpoint")
+    batch_size: int = option(256, "frames per step")
+    lr: float = option(1e-3, "Adam learning rate")
+    lr_decay: float = option(0.95, "learning rate factor per round")
+    grad_clip: float = option(1.0, "gradient-norm clip")
+    hidden: int = option(256, "hidden units of the unit's MLP (two tanh layers)")
+    iterations: int = option(5, "refinement iterations (shared weights)")
+    angle_weight: float = option(0.1, "weight of the mean squared angle error (rad^2) beside the point error (m)")
+    noisy_draws: int = option(2, "corrupted copies of every training view (beside its clean one)")
+    smoothing_s: float = option(TRACKED_SMOOTHING_S, "smoothing of the estimate before IK (s), as --model tracked")
+    threads: int = option(1, "torch CPU threads")
+
+    def __post_init__(self) -> None:
+        if self.minutes <= 0 or self.steps_per_round < 1 or self.batch_size < 1 or self.hidden < 1:
+            raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1, hidden >= 1")
+        if self.iterations < 1 or self.noisy_draws < 0 or self.angle_weight < 0 or self.smoothing_s < 0:
+            raise ConfigError("iterations >= 1, noisy_draws >= 0, angle_weight >= 0, smoothing_s >= 0")

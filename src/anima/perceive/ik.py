@@ -235,7 +235,12 @@ def joints_to_motion(joints: np.ndarray, fps: float, ik: HumanEvaIK | None = Non
     from anima.humanoid import load_preset
 
     ik = ik or HumanEvaIK(load_preset(HUMANOID))
-    root_pos, root_rot, angles = ik.solve(np.asarray(joints, np.float64))
-    motion = Motion(ik.skeleton, fps, root_pos, matrix_to_quat(root_rot), angles, name=name)
-    return ground_motion(motion)
+    return pose_to_motion(ik.skeleton, fps, *ik.solve(np.asarray(joints, np.float64)), name=name)
+
+
+def pose_to_motion(skeleton: Skeleton, fps: float, root_pos: np.ndarray, root_rot: np.ndarray, angles: np.ndarray,
+                   name: str = "estimate") -> Motion:
+    """The grounded (:func:`ground_motion`) motion of per-frame poses: root positions ``[T, 3]``, root
+    rotation matrices ``[T, 3, 3]`` and hinge angles ``[T, D]``."""
+    return ground_motion(Motion(skeleton, fps, root_pos, matrix_to_quat(root_rot), angles, name=name))
 

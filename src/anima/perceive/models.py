@@ -1,7 +1,8 @@
 """Where the perception commands get their inputs: the HumanEva cameras, CMU clips and the trained KinPose.
 
 The shipped KinPose (``src/anima/assets/pretrained/perceive/kinpose.pt``) is the model of ``--run``-less
-commands; a run directory's ``checkpoint.pt`` replaces it.
+commands; a run directory's ``checkpoint.pt`` replaces it. The same for the refinement unit (``refine.pt``,
+``--refiner``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from anima.perceive.cameras import Camera, default_cache_path
 from anima.perceive.lifter import CausalLifter
 
 SHIPPED_KINPOSE = PRETRAINED / "perceive" / "kinpose.pt"
+SHIPPED_REFINER = PRETRAINED / "perceive" / "refine.pt"
 
 
 def cameras(refit: bool = False) -> dict[str, Camera]:
@@ -58,3 +60,17 @@ def kinpose(run: str | Path | None = None) -> KinPose:
     if payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a KinPose checkpoint (format {payload.get('format')!r}, want {FORMAT!r})")
     return KinPose(load_lifter(payload), float(payload["sole_offset_m"]))
+
+
+def refiner(run: str | Path | None = None, iterations: int | None = None):
+    """The refinement unit (:func:`anima.perceive.refine.load_refiner`) of ``run`` (a run directory or
+    checkpoint file), else the shipped one."""
+    from anima.perceive.refine import load_refiner
+
+    path = SHIPPED_REFINER if run is None else Path(run)
+    return load_refiner(path / "checkpoint.pt" if path.is_dir() else path, iterations)
+
+
+def refine_cache_path() -> Path:
+    """Where ``perceive train-refine`` caches its samples (:func:`anima.perceive.refine_train.load_data`)."""
+    return default_cache_path().with_name("refine_frames.npz")

@@ -1,5 +1,6 @@
 """SimPoE's kinematic refinement unit (digest §5.1 f): reprojection-gradient features through a differentiable
-forward kinematics, in torch. Code and tests only: it is not trained nor used by ``--model tracked`` yet.
+forward kinematics, in torch. Pretrained with a supervised loss (:mod:`anima.perceive.refine_train`) and used
+by ``--model tracked --refine`` (:mod:`anima.perceive.tracked`) on the IK of the smoothed KinPose estimate.
 
 **Forward kinematics** (:class:`TorchKinematics`): the ``cmu08`` skeleton posed by a root position, a root
 rotation matrix and the hinge angles gives the 15 HumanEva points of :class:`anima.perceive.ik.HumanEvaIK`
@@ -12,9 +13,17 @@ gradient ``z = dL/dX`` (``[15, 3]``, by autograd, detached: a feature, never min
 root's frame, and ``delta q = U([z, q, c]) - U([0, q, c])``: an MLP ``U`` over the gradient, the current
 angles and the confidences, minus its value at ``z = 0``, so that a pose that already reprojects exactly
 is left as it is. ``delta q`` moves the hinge angles and the root position (root frame).
+
+**On a sequence** (:func:`refine_sequence`): every frame is refined on its own (its pose and its keypoints
+only: causal), all frames in one batch; the angles are then clipped to the humanoid's joint limits, as the
+IK clips them. The keypoints are given as :class:`Evidence`: undistorted normalized coordinates
+(:meth:`anima.perceive.cameras.Camera.normalized`), so the unit's pinhole projection fits a distorting camera.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -24,6 +33,7 @@ from anima.motion.rotations import quat_to_matrix
 from anima.motion.skeleton import Skeleton
 from anima.perceive.humaneva import NUM_JOINTS
 
+FORMAT = "anima.perceive.refine/1"
 AXES = {"x": 0, "y": 1, "z": 2}
 GRADIENT_SCALE = 100.0  # z is ~1e-2 in normalized coordinates: bring it to the MLP's unit range
 
@@ -79,8 +89,8 @@ def reprojection_loss(points: torch.Tensor, observed: torch.Tensor, confidence: 
                       cam_rot: torch.Tensor, cam_t: torch.Tensor) -> torch.Tensor:
     """``[B]``: ``sum_j c_j ||pi(X_j) - x_j||^2`` of world points ``[B, 15, 3]`` against keypoints ``[B, 15, 2]``
     in normalized image coordinates (``(u - cx) / fx``, ``(v - cy) / fy``), for a world-to-camera rotation
-    ``[3, 3]`` and translation ``[3]``."""
-    cam = points @ cam_rot.T + cam_t
+    ``[3, 3]`` and translation ``[3]`` (or one per item, ``[B, 3, 3]`` and ``[B, 3]``)."""
+    cam = points @ cam_rot.transpose(-1, -2) + cam_t.unsqueeze(-2)
     projected = cam[..., :2] / cam[..., 2:3]
     return (confidence * ((projected - observed) ** 2).sum(-1)).sum(-1)
 
@@ -100,6 +110,7 @@ class RefinementUnit(nn.Module):
 
     def __init__(self, skeleton: Skeleton, hidden: int = 256, iterations: int = 5):
         super().__init__()
+        self.hidden = hidden
         self.fk = TorchKinematics(skeleton)
         self.iterations = iterations
         d = skeleton.num_dofs
@@ -124,3 +135,77 @@ class RefinementUnit(nn.Module):
             angles = angles + delta[:, :d]
             root_pos = root_pos + (root_rot @ delta[:, d:, None])[..., 0]
         return root_pos, angles
+
+
+@dataclasses.dataclass(frozen=True)
+class Evidence:
+    """What the refinement reads of a sequence's input, per frame: the keypoints in undistorted normalized
+    coordinates ``[T, 15, 2]``, their confidences ``[T, 15]``, and the world-to-camera ``R [3, 3]``, ``t [3]``."""
+
+    observed: np.ndarray
+    confidence: np.ndarray
+    cam_rot: np.ndarray
+    cam_t: np.ndarray
+
+
+def evidence_of(keypoints: np.ndarray, confidence: np.ndarray, camera, fps: float, rate: float) -> Evidence:
+    """:class:`Evidence` at ``rate`` of pixel keypoints ``[T, 15, 2]`` at ``fps`` seen by ``camera``
+    (resampled as :func:`anima.perceive.run.resample` does: a dropped joint stays dropped)."""
+    from anima.perceive.run import resample
+
+    kp, conf = resample(keypoints, fps, rate, confidence)
+    return Evidence(camera.normalized(kp), conf, camera.R, camera.t)
+
+
+def refine_sequence(unit: RefinementUnit, root_pos: np.ndarray, root_rot: np.ndarray, angles: np.ndarray,
+                    evidence: Evidence, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(root positions ``[T, 3]``, angles ``[T, D]`` clipped to ``limits [D, 2]``) of the poses ``root_pos``,
+    ``root_rot [T, 3, 3]``, ``angles`` refined frame by frame against ``evidence`` (module docstring)."""
+    t = len(angles)
+    with torch.no_grad():
+        pos, refined = unit(*(torch.as_tensor(a, dtype=torch.float64) for a in (root_pos, root_rot, angles)),
+                            torch.as_tensor(evidence.observed[:t]), torch.as_tensor(evidence.confidence[:t]),
+                            torch.as_tensor(evidence.cam_rot), torch.as_tensor(evidence.cam_t))
+    return pos.numpy(), np.clip(refined.numpy(), limits[:, 0], limits[:, 1])
+
+
+STREAMING_FRAMES = 150
+
+
+def streaming_fps(unit: RefinementUnit, root_pos: np.ndarray, root_rot: np.ndarray, angles: np.ndarray,
+                  evidence: Evidence, limits: np.ndarray) -> float:
+    """Frames per CPU second when each of the first :data:`STREAMING_FRAMES` frames is refined as it arrives
+    (one :func:`refine_sequence` call per frame, one torch thread: the real-time rate on one core)."""
+    import time
+
+    n = min(STREAMING_FRAMES, len(angles))
+    start = time.process_time()
+    for i in range(n):
+        frame = Evidence(evidence.observed[i : i + 1], evidence.confidence[i : i + 1], evidence.cam_rot,
+                         evidence.cam_t)
+        refine_sequence(unit, root_pos[i : i + 1], root_rot[i : i + 1], angles[i : i + 1], frame, limits)
+    return n / (time.process_time() - start)
+
+
+def unit_payload(unit: RefinementUnit) -> dict:
+    """The architecture a checkpoint stores to rebuild ``unit`` (:func:`load_refiner`; the humanoid is always
+    :data:`anima.perceive.ik.HUMANOID`, the tracker's)."""
+    return {"hidden": unit.hidden, "iterations": unit.iterations}
+
+
+def load_refiner(path: str | Path, iterations: int | None = None) -> RefinementUnit:
+    """The refinement unit of a checkpoint (a run's ``checkpoint.pt`` or an exported file: its picked
+    weights), with ``iterations`` replacing the trained number when given."""
+    from anima.checkpoint import load_checkpoint
+    from anima.errors import CheckpointError
+    from anima.humanoid import load_preset
+    from anima.perceive.ik import HUMANOID
+
+    payload = load_checkpoint(path)
+    if payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a refinement-unit checkpoint (format {payload.get('format')!r}, "
+                              f"want {FORMAT!r})")
+    arch = payload["arch"]
+    unit = RefinementUnit(load_preset(HUMANOID), arch["hidden"], iterations or arch["iterations"])
+    unit.load_state_dict(payload["best_state"])
+    return unit.eval()

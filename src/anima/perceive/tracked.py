@@ -18,6 +18,12 @@ reference 1, 2, 4, 8 and 15 policy steps ahead, so it runs with a fixed lag of 1
 end spheres' lowest points (heel and toe: the capsule's axis ends lowered by the radius, in world z) are the
 foot points, 4 per frame, of the simulated (``tracked``) or kinematic (``reference``) qpos.
 
+**Refinement** (``refiner``, ``--refine``): SimPoE's kinematic refinement unit
+(:mod:`anima.perceive.refine`, pretrained by :mod:`anima.perceive.refine_train`) moves each frame's IK pose
+towards its keypoints before grounding; the tracker then follows the refined motion. The unit reads one frame
+at a time (causal); the look-ahead stays the smoothing's and the tracker's. Two more rows: ``refined`` (the
+refined pose, kinematic, not simulated) and ``refined_bones`` (the same with the estimate's bone lengths).
+
 **Bone lengths**: the humanoid has ``cmu08``'s proportions, not the subject's, which costs MPJPE on its own
 (the ``reference`` row of the evaluation measures how much). :func:`with_bone_lengths` gives the humanoid's
 bone directions the estimate's own bone lengths (per bone, the median over the sequence of KinPose's), a
@@ -34,7 +40,7 @@ import numpy as np
 
 from anima.motion.rotations import quat_to_matrix
 from anima.perceive.humaneva import PARENTS
-from anima.perceive.ik import HumanEvaIK, joints_to_motion, set_bone_lengths
+from anima.perceive.ik import HumanEvaIK, pose_to_motion, set_bone_lengths
 from anima.perceive.run import resample
 
 TRACKER = "tracker"
@@ -66,6 +72,7 @@ class Tracker:
     residual: bool = True
     angle_residuals: bool = True
     smoothing_s: float = 0.0
+    refiner: object | None = None  # anima.perceive.refine.RefinementUnit: --refine
 
     @property
     def fps(self) -> float:
@@ -73,10 +80,11 @@ class Tracker:
 
 
 def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True,
-                 smoothing_s: float = 0.0) -> Tracker:
+                 smoothing_s: float = 0.0, refiner: object | None = None) -> Tracker:
     """The tracker ``run`` (a shipped name, run folder or checkpoint) on its ``cmu08`` humanoid.
     ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference;
-    ``smoothing_s``: the estimate's smoothing (:func:`smooth`)."""
+    ``smoothing_s``: the estimate's smoothing (:func:`smooth`); ``refiner``: a refinement unit (module
+    docstring)."""
     if not 0.0 <= smoothing_s <= MAX_SMOOTHING_S:
         raise ValueError(f"smoothing_s must lie in [0, {MAX_SMOOTHING_S}] s, got {smoothing_s}")
     from anima.humanoid import HumanoidConfig, build_humanoid, load_preset
@@ -86,7 +94,7 @@ def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: boo
     env_cfg = cfg.env_config()
     skeleton = load_preset(env_cfg.humanoid)
     model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
-    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s)
+    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s, refiner)
 
 
 @dataclasses.dataclass
@@ -96,7 +104,7 @@ class TrackedSequence:
     kinematic: np.ndarray  # [T, 15, 3] KinPose's world joints, resampled
     smoothed: np.ndarray  # [T, 15, 3] the same smoothed: what the IK is given
     sim_joints: np.ndarray  # [T, 15, 3] the simulated humanoid's HumanEva points
-    ref_joints: np.ndarray  # [T, 15, 3] the IK reference's points (what the tracker was asked to follow)
+    ref_joints: np.ndarray  # [T, 15, 3] the IK reference's points (before any refinement)
     sim_feet: np.ndarray  # [T, 4, 3] foot points of the simulated humanoid
     ref_feet: np.ndarray  # [T, 4, 3] foot points of the reference
     sim_qpos: np.ndarray  # [T, nq]
@@ -104,6 +112,9 @@ class TrackedSequence:
     residual_force_n: float
     ik_cpu_s: float
     follow_cpu_s: float
+    refined_joints: np.ndarray | None = None  # [T, 15, 3] the refined reference (what the tracker followed)
+    refined_feet: np.ndarray | None = None  # [T, 4, 3]
+    refine_cpu_s: float = 0.0
 
     @property
     def num_frames(self) -> int:
@@ -131,17 +142,39 @@ def foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return out
 
 
-def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimate") -> TrackedSequence:
-    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring). A sequence of
-    a single frame at the tracker's rate has no step to simulate: the humanoid stands on the reference."""
+def reference_pose(ik: HumanEvaIK, joints: np.ndarray, fps: float, rate: float, smoothing_s: float
+                   ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(the world joints ``[T, 15, 3]`` at ``fps`` resampled to ``rate``, the same smoothed (:func:`smooth`),
+    the IK pose of the smoothed ones: root positions, root rotations, angles; not grounded)."""
+    kinematic, _ = resample(np.asarray(joints, np.float64), fps, rate)
+    smoothed = smooth(kinematic, smoothing_s, rate)
+    return kinematic, smoothed, ik.solve(smoothed)
+
+
+def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimate", evidence=None) -> TrackedSequence:
+    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring); with a refiner,
+    ``evidence`` (:func:`anima.perceive.refine.evidence_of` at the tracker's rate) is the keypoints it reads.
+    A sequence of a single frame at the tracker's rate has no step to simulate: the humanoid stands on the
+    reference."""
     from anima.humanoid import motion_to_qpos
+    from anima.perceive.refine import refine_sequence
     from anima.track.follow import follow_motion
 
-    kinematic, _ = resample(np.asarray(joints, np.float64), fps, tracker.fps)
     start = time.process_time()
-    smoothed = smooth(kinematic, tracker.smoothing_s, tracker.fps)
-    motion = joints_to_motion(smoothed, tracker.fps, tracker.ik, name=name)
+    kinematic, smoothed, (root_pos, root_rot, angles) = reference_pose(tracker.ik, joints, fps, tracker.fps,
+                                                                       tracker.smoothing_s)
+    motion = pose_to_motion(tracker.ik.skeleton, tracker.fps, root_pos, root_rot, angles, name=name)
     ik_s = time.process_time() - start
+    unrefined, refine_s = None, 0.0
+    if tracker.refiner is not None:
+        if evidence is None:
+            raise ValueError("a tracker with a refinement unit needs the keypoints (evidence) of the sequence")
+        start = time.process_time()
+        refined_pos, refined = refine_sequence(tracker.refiner, root_pos, root_rot, angles, evidence,
+                                               tracker.ik.limits)
+        unrefined = motion
+        motion = pose_to_motion(tracker.ik.skeleton, tracker.fps, refined_pos, root_rot, refined, name=name)
+        refine_s = time.process_time() - start
     start = time.process_time()
     if motion.num_frames < 2:
         sim_qpos = ref_qpos = motion_to_qpos(motion)
@@ -152,9 +185,13 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
         sim_qpos, ref_qpos = followed.sim_qpos, followed.ref_qpos
         resets, force = followed.resets, followed.residual_force_n
     follow_s = time.process_time() - start
+    refined_joints = refined_feet = None
+    if unrefined is not None:  # ref_qpos is the refined motion: the unrefined reference is the IK's
+        refined_joints, refined_feet = qpos_points(tracker.ik, ref_qpos), foot_points(tracker.model, ref_qpos)
+        ref_qpos = motion_to_qpos(unrefined)
     return TrackedSequence(kinematic, smoothed, qpos_points(tracker.ik, sim_qpos), qpos_points(tracker.ik, ref_qpos),
                            foot_points(tracker.model, sim_qpos), foot_points(tracker.model, ref_qpos), sim_qpos,
-                           resets, force, ik_s, follow_s)
+                           resets, force, ik_s, follow_s, refined_joints, refined_feet, refine_s)
 
 
 def with_bone_lengths(joints: np.ndarray, estimate: np.ndarray) -> np.ndarray:
@@ -165,8 +202,8 @@ def with_bone_lengths(joints: np.ndarray, estimate: np.ndarray) -> np.ndarray:
     return set_bone_lengths(joints, lengths)
 
 
-ROWS = ("tracked", "tracked_bones", "reference", "smoothed", "kinematic")
-"""The rows of the tracked evaluation (all at 30 Hz, :func:`sequence_rows`)."""
+ROWS = ("tracked", "tracked_bones", "refined", "refined_bones", "reference", "smoothed", "kinematic")
+"""The rows of the tracked evaluation (all at 30 Hz, :func:`sequence_rows`; the ``refined`` ones with a refiner)."""
 
 
 def grounded_soles(feet: np.ndarray) -> np.ndarray:
@@ -195,16 +232,21 @@ def sequence_rows(seq: TrackedSequence, estimate: np.ndarray, gt: np.ndarray, so
                   ) -> dict[str, dict[str, tuple[float, int]]]:
     """Each row's metrics of one sequence, against the ground truth ``gt`` resampled to 30 Hz:
     ``tracked`` (the humanoid), ``tracked_bones`` (the humanoid with the estimate's bone lengths),
-    ``reference`` (the IK of the smoothed estimate, not simulated), ``smoothed`` (KinPose smoothed as the
-    tracker's input) and ``kinematic`` (KinPose itself); these two with part 1's foot points, the ankles
-    lowered by the sole offset ``sole_m``."""
+    ``refined`` and ``refined_bones`` (the refined reference, not simulated, and with the estimate's bone
+    lengths; only for a refined sequence), ``reference`` (the IK of the smoothed estimate, not simulated),
+    ``smoothed`` (KinPose smoothed as the tracker's input) and ``kinematic`` (KinPose itself); these two with
+    part 1's foot points, the ankles lowered by the sole offset ``sole_m``."""
     from anima.metrics import pose
     from anima.perceive.humaneva import ANKLES
 
     gt_feet = pose.foot_points(gt, ANKLES, sole_m)
-    return {"tracked": _row(seq.sim_joints, seq.sim_feet, gt, gt_feet),
-            "tracked_bones": _row(with_bone_lengths(seq.sim_joints, estimate), seq.sim_feet, gt, gt_feet),
-            "reference": _row(seq.ref_joints, grounded_soles(seq.ref_feet), gt, gt_feet),
+    rows = {"tracked": _row(seq.sim_joints, seq.sim_feet, gt, gt_feet),
+            "tracked_bones": _row(with_bone_lengths(seq.sim_joints, estimate), seq.sim_feet, gt, gt_feet)}
+    if seq.refined_joints is not None:
+        feet = grounded_soles(seq.refined_feet)
+        rows["refined"] = _row(seq.refined_joints, feet, gt, gt_feet)
+        rows["refined_bones"] = _row(with_bone_lengths(seq.refined_joints, estimate), feet, gt, gt_feet)
+    return {**rows, "reference": _row(seq.ref_joints, grounded_soles(seq.ref_feet), gt, gt_feet),
             "smoothed": _row(seq.smoothed, pose.foot_points(seq.smoothed, ANKLES, sole_m), gt, gt_feet),
             "kinematic": _row(seq.kinematic, pose.foot_points(seq.kinematic, ANKLES, sole_m), gt, gt_feet)}
 
@@ -224,24 +266,29 @@ def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, vari
     """The JSON object of ``perceive eval --model tracked``: the ``tracked`` row's metrics at the top (and
     per action), every row of :data:`ROWS` under ``rows``, the resets, the mean residual force, and the
     speed: ``fps`` = frames per CPU second of the tracker's policy and simulation (one core, one torch
-    thread), ``fps_pipeline`` with the lifting and IK included."""
+    thread), ``fps_pipeline`` with the lifting, IK and refinement included; with a refiner ``fps_refine``
+    (its frames per CPU second, each sequence one batch) and ``fps_refine_streaming`` (one frame per call,
+    :func:`anima.perceive.refine.streaming_fps`)."""
     from collections import defaultdict
 
     from anima.perceive.evaluate import input_keypoints
     from anima.perceive.humaneva import FPS, NUM_CAMERAS
     from anima.perceive.lifter import estimate_world
+    from anima.perceive.refine import evidence_of
     from anima.perceive.train import camera_of
 
-    by_row: dict[str, dict[str, list]] = {r: defaultdict(list) for r in ROWS}
+    by_row: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     resets = frames = 0
-    force = lift_s = ik_s = follow_s = 0.0
+    force = lift_s = ik_s = follow_s = refine_s = 0.0
     for take in takes:
         for c in range(NUM_CAMERAS):
             kp, conf = input_keypoints(take, c, variant)
+            camera = camera_of(cameras, take, c)
             start = time.process_time()
-            estimate = estimate_world(kinpose, kp, conf, camera_of(cameras, take, c))
+            estimate = estimate_world(kinpose, kp, conf, camera)
             lift_s += time.process_time() - start
-            seq = track(tracker, estimate, FPS, name=f"{take.key}/C{c + 1}")
+            seq = track(tracker, estimate, FPS, name=f"{take.key}/C{c + 1}",
+                        evidence=evidence_of(kp, conf, camera, FPS, tracker.fps))
             gt, _ = resample(take.joints, FPS, tracker.fps)
             for row, values in sequence_rows(seq, estimate, gt[: seq.num_frames], sole_m).items():
                 by_row[row][take.action].append(values)
@@ -249,15 +296,36 @@ def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, vari
             frames += seq.num_frames
             force += seq.residual_force_n * seq.num_frames
             ik_s, follow_s = ik_s + seq.ik_cpu_s, follow_s + seq.follow_cpu_s
+            refine_s += seq.refine_cpu_s
             if progress is not None:
                 progress(f"{take.key}/C{c + 1}: {seq.num_frames} frames, {len(seq.resets)} resets")
-    tables = {row: _tables(by_row[row]) for row in ROWS}
-    return {**tables["tracked"], "rows": tables, "resets": resets, "frames": frames,
-            "resets_per_minute": resets / (frames / tracker.fps / 60.0), "residual_force_n": force / frames,
-            "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s),
-            "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
-            "residual": tracker.residual, "angle_residuals": tracker.angle_residuals,
-            "smoothing_s": tracker.smoothing_s}
+    tables = {row: _tables(by_row[row]) for row in ROWS if row in by_row}
+    out = {**tables["tracked"], "rows": tables, "resets": resets, "frames": frames,
+           "resets_per_minute": resets / (frames / tracker.fps / 60.0), "residual_force_n": force / frames,
+           "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s + refine_s),
+           "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
+           "residual": tracker.residual, "angle_residuals": tracker.angle_residuals,
+           "smoothing_s": tracker.smoothing_s, "refine": tracker.refiner is not None}
+    if tracker.refiner is not None:
+        out.update(fps_refine=frames / refine_s, fps_refine_streaming=_streaming_refine_fps(
+            kinpose, tracker, max(takes, key=lambda t: t.num_frames), cameras, variant))
+    return out
+
+
+def _streaming_refine_fps(kinpose, tracker: Tracker, take, cameras: dict, variant: str) -> float:
+    """:func:`anima.perceive.refine.streaming_fps` on ``take``'s first camera (its IK pose as the pipeline
+    makes it)."""
+    from anima.perceive.evaluate import input_keypoints
+    from anima.perceive.humaneva import FPS
+    from anima.perceive.lifter import estimate_world
+    from anima.perceive.refine import evidence_of, streaming_fps
+    from anima.perceive.train import camera_of
+
+    kp, conf = input_keypoints(take, 0, variant)
+    camera = camera_of(cameras, take, 0)
+    _, _, pose = reference_pose(tracker.ik, estimate_world(kinpose, kp, conf, camera), FPS, tracker.fps,
+                                tracker.smoothing_s)
+    return streaming_fps(tracker.refiner, *pose, evidence_of(kp, conf, camera, FPS, tracker.fps), tracker.ik.limits)
 
 
 INPUT_CAMERA = "input"

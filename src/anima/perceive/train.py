@@ -179,6 +179,32 @@ def _loss(model: CausalLifter, features: torch.Tensor, target: torch.Tensor) -> 
 def train(cfg: TrainConfig, data: TrainData, out_dir: str | Path, resume: bool = False,
           progress: Progress | None = None) -> dict[str, Any]:
     """Train KinPose for ``cfg.minutes`` CPU minutes (round granularity); returns the final payload."""
+    torch.manual_seed(cfg.seed)
+    arch = arch_of(cfg)
+    model = CausalLifter(arch)
+    corruption = CorruptionConfig()
+
+    def batch_loss(rng: np.random.Generator) -> torch.Tensor:
+        n_cmu = int(rng.binomial(cfg.batch_size, cfg.cmu_fraction)) if data.cmu else 0
+        samples = data.humaneva.draw(cfg.batch_size - n_cmu, rng, cfg.noisy_fraction, corruption)
+        if n_cmu:
+            samples += data.cmu.draw(n_cmu, rng, cfg.noisy_fraction, corruption)
+        return _loss(model, *_stack(samples))
+
+    fixed = {"format": FORMAT, "arch": dataclasses.asdict(arch), "sole_offset_m": data.sole_offset_m}
+    return train_rounds(cfg, model, batch_loss, lambda: validation_mpjpe_mm(model, data.val), out_dir, fixed,
+                        resume, progress)
+
+
+def train_rounds(cfg: Any, model: torch.nn.Module, batch_loss: Callable[[np.random.Generator], torch.Tensor],
+                 validate: Callable[[], float], out_dir: str | Path, fixed: dict[str, Any], resume: bool = False,
+                 progress: Progress | None = None, train_key: str = "train_mpjpe_mm", train_scale: float = 1000.0
+                 ) -> dict[str, Any]:
+    """The round loop of every perceive training: Adam at ``cfg.lr`` decayed by ``cfg.lr_decay`` per round of
+    ``cfg.steps_per_round`` steps (each ``batch_loss(rng)``, gradient-clipped at ``cfg.grad_clip``), then
+    ``validate()`` (lower is better; the best weights are kept), a ``log.jsonl`` line and an atomic
+    ``checkpoint.pt`` (``fixed`` plus the picked and current weights, optimizer, RNG states, step, CPU
+    seconds), until ``cfg.minutes`` CPU minutes (or ``cfg.max_steps``). ``resume``: continue exactly."""
     from anima.atomic import atomic_write_text
 
     torch.set_num_threads(cfg.threads)
@@ -186,12 +212,8 @@ def train(cfg: TrainConfig, data: TrainData, out_dir: str | Path, resume: bool =
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out_dir / "config.json", json.dumps(config_to_dict(cfg), indent=1))
     path = out_dir / "checkpoint.pt"
-    torch.manual_seed(cfg.seed)
-    arch = arch_of(cfg)
-    model = CausalLifter(arch)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
-    corruption = CorruptionConfig()
     step, seconds, best_val, best_state = 0, 0.0, float("inf"), copy.deepcopy(model.state_dict())
     if resume and path.is_file():
         ck = load_checkpoint(path)
@@ -212,37 +234,31 @@ def train(cfg: TrainConfig, data: TrainData, out_dir: str | Path, resume: bool =
                 group["lr"] = cfg.lr * cfg.lr_decay ** (step // cfg.steps_per_round)
             losses = []
             for _ in range(cfg.steps_per_round):
-                n_cmu = int(rng.binomial(cfg.batch_size, cfg.cmu_fraction)) if data.cmu else 0
-                samples = data.humaneva.draw(cfg.batch_size - n_cmu, rng, cfg.noisy_fraction, corruption)
-                if n_cmu:
-                    samples += data.cmu.draw(n_cmu, rng, cfg.noisy_fraction, corruption)
-                loss = _loss(model, *_stack(samples))
+                loss = batch_loss(rng)
                 opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 opt.step()
                 losses.append(loss.item())
             step += cfg.steps_per_round
-            val = validation_mpjpe_mm(model, data.val)
+            val = validate()
             seconds += time.process_time() - start
             if val < best_val:
                 best_val, best_state = val, copy.deepcopy(model.state_dict())
-            record = {"step": step, "seconds": round(seconds, 1), "train_mpjpe_mm": 1000.0 * float(np.mean(losses)),
+            record = {"step": step, "seconds": round(seconds, 1), train_key: train_scale * float(np.mean(losses)),
                       "val_mpjpe_mm": val, "best_val_mpjpe_mm": best_val}
             with open(out_dir / "log.jsonl", "a") as log:
                 log.write(json.dumps(record) + "\n")
             if progress:
                 progress(record)
-        payload = {"format": FORMAT, "arch": dataclasses.asdict(arch), "best_state": best_state,
-                   "sole_offset_m": data.sole_offset_m, "best_val": best_val, "step": step, "seconds": seconds,
-                   "config": config_to_dict(cfg),
-                   "state": model.state_dict(), "optimizer": opt.state_dict(),
+        payload = {**fixed, "best_state": best_state, "best_val": best_val, "step": step, "seconds": seconds,
+                   "config": config_to_dict(cfg), "state": model.state_dict(), "optimizer": opt.state_dict(),
                    "rng": rng_state(rng)}
         save_checkpoint(path, payload)
     return payload
 
 
 def export_weights(payload: dict[str, Any], path: str | Path) -> None:
-    """The inference part of a run (architecture, picked weights, config) as a small checkpoint at ``path``."""
-    keep = ("format", "arch", "best_state", "sole_offset_m", "best_val", "step", "seconds", "config")
-    save_checkpoint(path, {k: payload[k] for k in keep})
+    """The inference part of a run (all but the current weights, optimizer and RNG states of
+    :func:`train_rounds`: the architecture, picked weights, config) as a small checkpoint at ``path``."""
+    save_checkpoint(path, {k: v for k, v in payload.items() if k not in ("state", "optimizer", "rng")})
