@@ -359,6 +359,14 @@ class ImitationVecEnv:
             self.segment_weights = weights
             self._device_segments = None  # the device path sends the new weights with its next reset
 
+    def replace_clip(self, slot: int, motion: Motion) -> None:
+        """Library clip ``slot`` becomes ``motion`` (on the humanoid's skeleton, the slot's frame count at the
+        policy rate): :meth:`Reference.replace_clip` and what the env derived from that clip (its sink height;
+        the phase table and the sampling segments depend only on the frame count, which stays). Worlds on
+        the slot read the new clip from their next observation on; put them on it with :meth:`reset_one`."""
+        self.ref.replace_clip(slot, motion)
+        self._sink_height[slot] = self.ref.clip_min_root[slot] - self.cfg.fall_height
+
     def horizon(self) -> Any:
         """Last reference frame each env's episode may reach."""
         cyclic = self.ref.clip_cyclic[self.clip]

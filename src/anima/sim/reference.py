@@ -8,6 +8,10 @@ its own (clip, frame); :meth:`Reference.index` turns them into rows. A single cl
 
 Cyclic clips loop: frame ``t`` past the end maps to ``t mod (T - 1)`` with the root's horizontal
 displacement of each completed cycle carried over (the heading is assumed to return to its start).
+
+A clip's rows are a slot of fixed size: :meth:`Reference.replace_clip` writes another motion of the same
+frame count into them in place (generated segments, one slot per world), so every other clip keeps its
+rows, the arrays keep their identity (views and device tensors stay valid) and the cost is one clip's.
 """
 
 from __future__ import annotations
@@ -22,6 +26,23 @@ import numpy as np
 from anima.humanoid import ground, motion_to_qpos, qpos_to_qvel
 from anima.motion.motion import Motion
 from anima.sim import frames
+
+
+@dataclass(frozen=True, eq=False)
+class ClipBuilder:
+    """What turns a motion into one clip's arrays: the humanoid's model and skeleton indices (numpy, on the
+    host), the policy rate and the ground clearance. Kept by the :class:`Reference` it built."""
+
+    model: mujoco.MjModel
+    body_ids: np.ndarray
+    parent_index: np.ndarray
+    ee_index: np.ndarray
+    fps: float
+    clearance: float = 0.0
+
+    def arrays(self, motion: Motion) -> dict[str, np.ndarray]:
+        return _clip_arrays(motion, self.model, self.body_ids, self.parent_index, self.ee_index, self.fps,
+                            self.clearance)
 
 
 @dataclass
@@ -43,6 +64,7 @@ class Reference:
     clip_cyclic: np.ndarray  # [C] bool
     clip_min_root: np.ndarray  # [C] lowest root height of each clip, m
     names: list[str]
+    builder: ClipBuilder | None = None  # set by build_reference; needed by replace_clip
 
     @property
     def num_clips(self) -> int:
@@ -89,6 +111,28 @@ class Reference:
                   if isinstance(getattr(self, f.name), np.ndarray)}
         return replace(self, **arrays)
 
+    def replace_clip(self, slot: int, motion: Motion) -> None:
+        """Clip ``slot`` becomes ``motion`` (on the humanoid's skeleton), in place: its rows are rebuilt with
+        the code that built them and written into every per-frame array (numpy, or torch after :meth:`on`,
+        in its device and dtype), with its cyclic flag, lowest root height and name. ``motion`` must have
+        the slot's frame count at the reference's rate (a slot keeps its size: module docstring)."""
+        if self.builder is None:
+            raise ValueError("replace_clip: this reference was not made by build_reference (no builder)")
+        if not 0 <= slot < self.num_clips:
+            raise IndexError(f"replace_clip: slot {slot} out of range for {self.num_clips} clips")
+        arrays = self.builder.arrays(motion)
+        frames_new, size = len(arrays["qpos"]), int(self.clip_frames[slot])
+        if frames_new != size:
+            raise ValueError(f"replace_clip: slot {slot} holds {size} frames, {motion.name!r} has {frames_new} at "
+                             f"{self.fps:g} Hz (a slot keeps its size so the other clips keep their rows)")
+        start = int(self.clip_start[slot])
+        for key, value in arrays.items():
+            table = getattr(self, key)
+            table[start : start + size] = frames.moved(value, table)
+        self.clip_cyclic[slot] = bool(motion.cyclic)
+        self.clip_min_root[slot] = float(arrays["qpos"][:, 2].min())
+        self.names[slot] = motion.name
+
     def local_frame(self, rows: np.ndarray, clip: np.ndarray | int = 0) -> np.ndarray:
         """Frame numbers within their clips of ``rows``."""
         return rows - self.clip_start[clip]
@@ -131,10 +175,11 @@ def build_reference(motions: Motion | Sequence[Motion], model: mujoco.MjModel, b
     motions = [motions] if isinstance(motions, Motion) else list(motions)
     if not motions:
         raise ValueError("build_reference: no clips")
-    clips = [_clip_arrays(m, model, body_ids, parent_index, ee_index, fps, clearance) for m in motions]
+    builder = ClipBuilder(model, np.asarray(body_ids), np.asarray(parent_index), np.asarray(ee_index), fps, clearance)
+    clips = [builder.arrays(m) for m in motions]
     lengths = np.array([len(c["qpos"]) for c in clips], dtype=np.int64)
     arrays = {key: np.concatenate([c[key] for c in clips]) for key in clips[0]}
     return Reference(**arrays, fps=fps, clip_start=np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64),
                      clip_frames=lengths, clip_cyclic=np.array([m.cyclic for m in motions], dtype=bool),
                      clip_min_root=np.array([float(c["qpos"][:, 2].min()) for c in clips]),
-                     names=[m.name for m in motions])
+                     names=[m.name for m in motions], builder=builder)
