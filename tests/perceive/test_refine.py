@@ -27,6 +27,7 @@ def _camera():
 
 def test_torch_fk_matches_the_numpy_fk_of_the_ik(skeleton):
     root_pos, root_rot, angles = hand_posed(skeleton)
+    angles = angles + np.random.default_rng(0).uniform(-0.5, 0.5, angles.shape)  # every hinge, x, y and z
     expected = HumanEvaIK(skeleton).points_at(root_pos, root_rot, angles)
     got = TorchKinematics(skeleton)(*(torch.as_tensor(a) for a in (root_pos, root_rot, angles)))
     np.testing.assert_allclose(got.numpy(), expected, atol=1e-12)

@@ -42,7 +42,7 @@ def _axis_rotation(axis: int, theta: torch.Tensor) -> torch.Tensor:
     """Rotation matrices ``[B, 3, 3]`` about coordinate axis ``axis`` by ``theta [B]``."""
     c, s = torch.cos(theta), torch.sin(theta)
     out = torch.zeros(*theta.shape, 3, 3, dtype=theta.dtype)
-    i, j = [k for k in range(3) if k != axis]
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic order: the right-handed sign of every axis (y included)
     out[..., axis, axis] = 1.0
     out[..., i, i], out[..., j, j] = c, c
     out[..., i, j], out[..., j, i] = -s, s
