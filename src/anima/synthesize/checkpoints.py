@@ -87,6 +87,23 @@ class Predictor:
         return self.normalizer.decode(out)
 
 
+    @property
+    def latent_size(self) -> int:
+        """n_z of kappa's latent (a deterministic model has none)."""
+        if not self.stochastic:
+            raise ValueError(f"{self.name} is deterministic: it has no latent")
+        return int(self.model.arch.nz)
+
+    @torch.no_grad()
+    def decode(self, past: np.ndarray, z: torch.Tensor) -> np.ndarray:
+        """kappa's futures ``[B, K, 60, V]`` of raw-unit past features ``[B, PAST, V]`` for given latents
+        ``z [B, K, n_z]`` (what :meth:`forecast` does after drawing ``z ~ N(0, I)``)."""
+        if not self.stochastic:
+            raise ValueError(f"{self.name} is deterministic: it takes no latent")
+        x = torch.from_numpy(self.normalizer.encode(np.asarray(past, dtype=np.float32)))
+        return self.normalizer.decode(self.model.decode(x, z).numpy())
+
+
 def joint_angles(features: np.ndarray) -> np.ndarray:
     """The hinge-angle columns ``[..., D]`` of feature arrays ``[..., NUM_ROOT + D]``."""
     return np.asarray(features)[..., NUM_ROOT:]

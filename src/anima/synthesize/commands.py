@@ -1,5 +1,6 @@
 """``anima synthesize [RUN] --minutes M -o OUT.mp4`` (endless dual-policy synthesis) and ``anima synthesize
-train | eval | splits`` (kappa, its baselines, the tracked rows).
+train | train-control | eval | splits`` (kappa and its baselines, the tracker fine-tuned in the dual loop,
+the tracked rows).
 
 Only parsing lives here; torch and the models are imported inside the command functions.
 ``python3 -m anima.synthesize.commands ...`` runs the same group without the ``anima`` dispatcher.
@@ -34,6 +35,27 @@ def _train(args: argparse.Namespace) -> int:
     result = train(cfg, args.out, resume=args.resume, progress=progress)
     print(f"done: {result.steps} steps, {result.cpu_seconds:.0f} CPU s, best validation MAE "
           f"{result.best_val_mae:.3f} -> {Path(args.out) / 'best.pt'}")
+    return 0
+
+
+def _train_control(args: argparse.Namespace) -> int:
+    from anima.config import config_from_args
+    from anima.synthesize.config import ControlConfig
+    from anima.synthesize.control import BEST_FILE, load_run_config, train_control
+
+    extra = load_run_config(args.out) if args.resume else {}  # the run's own settings unless a flag overrides
+    cfg = config_from_args(ControlConfig, args, extra=extra)
+    print(f"synthesize train-control: {cfg} -> {args.out}", flush=True)
+
+    def progress(rec: dict) -> None:
+        print(f"it {rec['iteration']} [{rec['cpu_seconds']:.0f} CPU s] val resets/motion "
+              f"{rec['resets_per_motion']:.3f} MAE {rec['mae']:.3f} FAE {rec['fae']:.3f} "
+              f"(train return {rec['train_return'] or math.nan:.1f}, segments {rec['train_segments'] or math.nan:.2f})",
+              flush=True)
+
+    result = train_control(cfg, args.out, resume=args.resume, progress=progress)
+    print(f"done: {result.state.iteration} iterations, {result.state.env_steps:,} steps -> "
+          f"{Path(args.out) / BEST_FILE} (the validation-picked tracker)")
     return 0
 
 
@@ -183,7 +205,7 @@ def _add_synthesis_flags(parser: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from anima.config import add_config_flags
-    from anima.synthesize.config import TrainConfig
+    from anima.synthesize.config import ControlConfig, TrainConfig
 
     top = subparsers.add_parser(
         "synthesize", usage="anima synthesize [RUN] --minutes M [--seed S] [-o OUT.mp4] [--json] | ACTION ...",
@@ -204,6 +226,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly from its checkpoint")
     p.set_defaults(func=_train)
+
+    p = sub.add_parser("train-control", help="fine-tune the tracker with PPO on kappa's own segments (5 per "
+                                             "episode), picked on the validation windows",
+                       epilog="example: anima synthesize train-control --protocol mix --out runs/mix-control "
+                              "--minutes 60; then --tracker runs/mix-control/best.pt for eval and synthesis")
+    add_config_flags(p, ControlConfig)
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly from its checkpoint")
+    p.set_defaults(func=_train_control)
 
     p = sub.add_parser("eval", help="MAE / FAE (10 samples averaged) and APD of every kinematic model and of "
                                     "kappa tracked in physics (anima, no_resforce, no_addact)",

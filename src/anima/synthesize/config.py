@@ -6,7 +6,7 @@ import dataclasses
 
 from anima.config import option
 from anima.errors import ConfigError
-from anima.synthesize.data import PROTOCOLS
+from anima.synthesize.data import FUTURE, PROTOCOLS
 from anima.synthesize.models import MODELS
 
 
@@ -75,3 +75,43 @@ class SynthesisConfig:
             raise ConfigError("retries must be >= 0")
         if self.width < 16 or self.height < 16:
             raise ConfigError("width and height must be >= 16 px")
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlConfig:
+    """Everything ``anima synthesize train-control`` needs: the tracker fine-tuned in the dual-policy loop
+    (:mod:`anima.synthesize.control`). The budget is CPU time of the training process."""
+
+    protocol: str = option("mix", "mix | cross: whose kappa proposes and whose training clips start the episodes")
+    tracker: str = option("tracker", "tracker to start from: shipped name, run folder or checkpoint")
+    kappa: str = option("", "kappa run or checkpoint ('': the protocol's shipped kappa)")
+    segments: int = option(5, "generated segments per episode (the thesis's n)")
+    minutes: float | None = option(None, "stop (after validating and checkpointing) after this many CPU minutes")
+    iterations: int = option(1_000_000, "PPO iterations at most")
+    steps_per_iteration: int = option(4096, "policy steps collected per iteration")
+    envs: int = option(8, "worlds simulated together (one process); steps_per_iteration / envs must exceed "
+                          "segments * 60, as an episode never spans two iterations")
+    epochs: int = option(5, "PPO epochs per iteration")
+    minibatch_size: int = option(512, "PPO minibatch")
+    policy_lr: float = option(2e-5, "policy learning rate (the shipped tracker trained at 2e-4; a fresh Adam at 1e-4 "
+                                    "moved it by a mean approx-KL of 0.9 in the first iteration, at 2e-5 by 0.05)")
+    value_lr: float = option(3e-4, "value learning rate (as the shipped tracker's)")
+    val_every: int = option(4, "iterations between validations (each also checkpoints)")
+    val_windows: int = option(16, "validation windows scored per validation (spread over the split)")
+    val_samples: int = option(2, "kappa samples tracked per validation window")
+    seed: int = option(0, "random seed (starts, latents, action noise)")
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ConfigError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        for name in ("segments", "iterations", "steps_per_iteration", "envs", "epochs", "minibatch_size",
+                     "val_every", "val_windows", "val_samples"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1")
+        if self.policy_lr < 0 or self.value_lr < 0:
+            raise ConfigError("learning rates must be >= 0")
+        if self.steps_per_iteration // self.envs <= self.segments * FUTURE:
+            raise ConfigError(f"steps_per_iteration / envs = {self.steps_per_iteration // self.envs} steps per world "
+                              f"cannot hold one episode of {self.segments} segments ({self.segments * FUTURE} steps)")
+        if self.minutes is not None and self.minutes <= 0:
+            raise ConfigError("minutes must be positive")

@@ -23,14 +23,30 @@ def next_segment(predictor: Predictor, past_qpos: np.ndarray,
     Returns:
         (features ``[FUTURE, V]``, qpos ``[FUTURE, 7 + D]`` continuing from ``past_qpos[-1]``).
     """
+    features, qpos = next_segments(predictor, np.asarray(past_qpos)[None], [generator])
+    return features[0], qpos[0]
+
+
+def next_segments(predictor: Predictor, past_qpos: np.ndarray,
+                  generators: list[torch.Generator | None]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`next_segment` for ``B`` pasts ``[B, PAST + 1, 7 + D]`` in one network call; segment ``b``
+    draws its latent from ``generators[b]``, so it does not depend on which others share the call.
+
+    Returns:
+        (features ``[B, FUTURE, V]``, qpos ``[B, FUTURE, 7 + D]``).
+    """
     past_qpos = np.asarray(past_qpos, dtype=np.float64)
-    if len(past_qpos) != PAST + 1:
-        raise ValueError(f"past_qpos must hold {PAST + 1} frames ({PAST} plus one for velocities), "
-                         f"got {len(past_qpos)}")
-    past = qpos_features(past_qpos, FPS)
-    features = predictor.forecast(past[None], 1, generator)[0, 0]
-    last = past_qpos[-1]
-    qpos = features_to_qpos(features, last[:3], float(twist_heading(last[3:7])), FPS)
+    if past_qpos.ndim != 3 or past_qpos.shape[1] != PAST + 1:
+        raise ValueError(f"each past must hold {PAST + 1} frames ({PAST} plus one for velocities): past_qpos "
+                         f"[B, {PAST + 1}, nq], got shape {past_qpos.shape}")
+    if len(generators) != len(past_qpos):
+        raise ValueError(f"{len(past_qpos)} pasts but {len(generators)} generators")
+    past = np.stack([qpos_features(q, FPS) for q in past_qpos])
+    nz = predictor.latent_size
+    z = torch.stack([torch.randn(1, nz, generator=g) for g in generators])
+    features = predictor.decode(past, z)[:, 0]
+    qpos = np.stack([features_to_qpos(f, q[-1, :3], float(twist_heading(q[-1, 3:7])), FPS)
+                     for f, q in zip(features, past_qpos, strict=True)])
     return features, qpos
 
 

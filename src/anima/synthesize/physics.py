@@ -78,26 +78,31 @@ def tracked_window(predictor: Predictor, follow: Follow, window: np.ndarray, sam
     return np.stack(angles), resets
 
 
+def score_followed(predictor: Predictor, follow: Follow, windows: np.ndarray, samples: int,
+                   seed: int = 0) -> dict[str, float]:
+    """``{"mae", "fae", "apd", "resets", "tracked"}`` of kappa's samples of raw-unit windows
+    ``[N, PAST + F, V]`` followed by ``follow`` (resets summed over the ``tracked = N * samples`` motions);
+    kappa's latents come from a generator seeded with ``seed``."""
+    if len(windows) == 0:
+        raise ValueError("no windows to score")
+    generator = torch.Generator().manual_seed(seed)
+    tracked = [tracked_window(predictor, follow, w, samples, generator) for w in windows]
+    scores = synthesis_scores(np.stack([a for a, _ in tracked]), joint_angles(windows[:, PAST:]))
+    return {**scores, "resets": float(sum(r for _, r in tracked)), "tracked": float(len(windows) * samples)}
+
+
 def score_tracked(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: ImitationConfig, windows: np.ndarray,
                   samples: int, seed: int = 0) -> dict[str, dict[str, float]]:
-    """Every :data:`PHYSICS_ROWS` method on raw-unit windows ``[N, PAST + F, V]``: ``{"mae", "fae", "apd",
-    "resets", "tracked"}`` (resets summed over the ``tracked = N * samples`` followed motions).
+    """Every :data:`PHYSICS_ROWS` method on raw-unit windows ``[N, PAST + F, V]`` (:func:`score_followed`).
 
     Each row draws kappa's latents from a generator seeded with ``seed``, so the rows track the same
     forecasts and differ only in the tracker's switches.
     """
-    if len(windows) == 0:
-        raise ValueError("no windows to score")
-    truth = joint_angles(windows[:, PAST:])
     results = {}
     for name, switches in PHYSICS_ROWS.items():
-        generator = torch.Generator().manual_seed(seed)
 
         def follow(motion: Motion, switches: dict[str, bool] = switches) -> FollowedMotion:
             return follow_motion(policy, env_cfg, motion, **switches)
 
-        tracked = [tracked_window(predictor, follow, w, samples, generator) for w in windows]
-        scores = synthesis_scores(np.stack([a for a, _ in tracked]), truth)
-        resets = float(sum(r for _, r in tracked))
-        results[name] = {**scores, "resets": resets, "tracked": float(len(windows) * samples)}
+        results[name] = score_followed(predictor, follow, windows, samples, seed)
     return results
