@@ -33,6 +33,16 @@ def shipped_path(protocol: str, model: str) -> Path:
     return PRETRAINED / "synthesize" / f"{protocol}_{model}.pt"
 
 
+def default_tracker(protocol: str, tracker: str = "") -> str:
+    """The tracker a synthesis command uses: ``tracker`` when given, else the protocol's tracker fine-tuned in
+    the dual loop when one is shipped (``synthesize/<protocol>_control.pt``, ``anima synthesize
+    train-control``), else the shipped universal tracker."""
+    if tracker:
+        return tracker
+    control = shipped_path(protocol, "control")
+    return str(control) if control.is_file() else "tracker"
+
+
 def resolve(where: str | Path) -> Path:
     """A checkpoint file, or a run directory's ``best.pt`` (else its ``checkpoint.pt``)."""
     where = Path(where)

@@ -63,7 +63,7 @@ def _eval(args: argparse.Namespace) -> int:
     import torch
 
     from anima.errors import ConfigError
-    from anima.synthesize.checkpoints import Predictor, shipped_path
+    from anima.synthesize.checkpoints import Predictor, default_tracker, shipped_path
     from anima.synthesize.data import load_protocol
     from anima.synthesize.evaluate import SAMPLES, score_windows, spread_subset
     from anima.synthesize.models import MODELS
@@ -87,7 +87,8 @@ def _eval(args: argparse.Namespace) -> int:
     if not results:
         raise FileNotFoundError(f"no {args.protocol} model found (shipped or given)")
     if args.physics:
-        results.update(_tracked_rows(Path(chosen["kappa"]), args.tracker, windows, args.seed))
+        tracker = default_tracker(args.protocol, args.tracker)
+        results.update(_tracked_rows(Path(chosen["kappa"]), tracker, windows, args.seed))
     if args.json:
         print(json.dumps(results))
         return 0
@@ -96,7 +97,7 @@ def _eval(args: argparse.Namespace) -> int:
     for name, scores in results.items():
         tracked = f"  resets {scores['resets']:.0f} in {scores['tracked']:.0f} tracked" if "resets" in scores else ""
         print(f"  {name:11s} MAE {scores['mae']:.3f}  FAE {scores['fae']:.3f}  APD {scores['apd']:.3f}"
-              f"  ({chosen.get(name, f'kappa + {args.tracker}')}){tracked}")
+              f"  ({chosen.get(name, f'kappa + {tracker}')}){tracked}")
     return 0
 
 
@@ -118,7 +119,7 @@ def _synthesize(args: argparse.Namespace) -> int:
 
     from anima.config import config_from_args
     from anima.errors import ConfigError
-    from anima.synthesize.checkpoints import Predictor, shipped_path
+    from anima.synthesize.checkpoints import Predictor, default_tracker, shipped_path
     from anima.synthesize.config import SynthesisConfig
     from anima.synthesize.data import FPS, FUTURE, HUMANOID
     from anima.synthesize.endless import clip_qpos, render_synthesis, start_frames, summary, synthesize
@@ -129,10 +130,11 @@ def _synthesize(args: argparse.Namespace) -> int:
     predictor = Predictor.load(args.run or shipped_path(cfg.protocol, "kappa"))
     if predictor.name != "kappa":
         raise ConfigError(f"{args.run}: endless synthesis needs a kappa model, not {predictor.name}")
-    track_cfg, policy, _ = load_tracker(cfg.tracker)
+    tracker = default_tracker(cfg.protocol, cfg.tracker)
+    track_cfg, policy, _ = load_tracker(tracker)
     env_cfg = track_cfg.env_config()
     if env_cfg.humanoid != HUMANOID:
-        raise ConfigError(f"{cfg.tracker}: the tracker drives {env_cfg.humanoid}, kappa's segments are {HUMANOID}")
+        raise ConfigError(f"{tracker}: the tracker drives {env_cfg.humanoid}, kappa's segments are {HUMANOID}")
     start = start_frames(clip_qpos(cfg.start), cfg.seed)
     segments = math.ceil(cfg.minutes * 60.0 * FPS / FUTURE)
     result = synthesize(predictor, policy, env_cfg, start, segments, cfg.seed, cfg.retries)
@@ -250,7 +252,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "10 x 90 simulated steps per window each")
     p.add_argument("--physics", action=argparse.BooleanOptionalAction, default=True,
                    help="also the tracked rows anima, no_resforce, no_addact (kappa's samples followed by the tracker)")
-    p.add_argument("--tracker", default="tracker", help="tracker run folder, checkpoint or shipped name")
+    p.add_argument("--tracker", default="", help="tracker run folder, checkpoint or shipped name (default: the "
+                                                 "protocol's shipped fine-tuned tracker, else the universal one)")
     p.add_argument("--json", action="store_true", help="print one object keyed by method")
     p.set_defaults(func=_eval)
 

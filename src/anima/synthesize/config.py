@@ -60,7 +60,8 @@ class SynthesisConfig:
     seed: int = option(0, "seed of the start frame and of kappa's latents")
     protocol: str = option("mix", "whose shipped kappa (mix | cross) proposes the motion when no RUN is given")
     start: str = option("", "clip whose frames start it, at a seeded random frame ('': the shipped walk 02_01)")
-    tracker: str = option("tracker", "tracker run folder, checkpoint or shipped name")
+    tracker: str = option("", "tracker run folder, checkpoint or shipped name ('': the protocol's shipped "
+                              "fine-tuned tracker, else the universal tracker)")
     retries: int = option(0, "look ahead: re-propose a segment the tracker falls on up to this many times "
                              "(0: the plain dual loop)")
     width: int = option(480, "video width (px)")
