@@ -15,6 +15,7 @@ are counted per row.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -23,6 +24,7 @@ import torch
 from anima.humanoid import load_preset
 from anima.metrics.synthesis import synthesis_scores
 from anima.motion.motion import Motion
+from anima.motion.skeleton import Skeleton
 from anima.rl import GaussianMLPPolicy
 from anima.sim.imitation import ImitationConfig
 from anima.synthesize.checkpoints import Predictor, joint_angles
@@ -38,11 +40,17 @@ PHYSICS_ROWS: dict[str, dict[str, bool]] = {
 """Method name -> the :func:`follow_motion` switches of that ablation."""
 
 
+@functools.cache
+def _skeleton() -> Skeleton:
+    """The cmu08 skeleton, parsed once (its ASF takes ~50 ms; the dual loop makes a motion every segment)."""
+    return load_preset(HUMANOID)
+
+
 def qpos_motion(qpos: np.ndarray, name: str = "synthesized") -> Motion:
     """A cmu08 :class:`Motion` at 30 Hz of a qpos sequence ``[T, 7 + D]``; the hinge angles are wrapped to
     ``[-pi, pi)`` (the features unwrap them over time, the humanoid's joints do not turn full circles)."""
     qpos = np.asarray(qpos, dtype=np.float64)
-    return Motion(load_preset(HUMANOID), FPS, qpos[:, :3].copy(), qpos[:, 3:7].copy(), wrap_angle(qpos[:, 7:]),
+    return Motion(_skeleton(), FPS, qpos[:, :3].copy(), qpos[:, 3:7].copy(), wrap_angle(qpos[:, 7:]),
                   name=name)
 
 
