@@ -13,6 +13,7 @@ from anima.checkpoint import save_checkpoint
 from anima.cli import main
 from anima.errors import MalformedFileError
 from anima.perceive.lifter import CausalLifter, LifterArch
+from anima.perceive.models import SHIPPED_REFINER
 from anima.perceive.run import read_keypoints, resample
 from anima.perceive.train import FORMAT
 
@@ -68,6 +69,17 @@ def test_run_tracked_shows_the_humanoid_beside_the_estimate(tmp_path, tiny_run, 
     assert frame[:, :half].std() > frame[:, half:].std() / 4  # the rendered scene, not an empty panel
     with np.load(poses) as f:
         assert f["joints_3d"].shape == (10, 15, 3) and float(f["fps"]) == 30.0
+
+
+@pytest.mark.skipif(not SHIPPED_REFINER.is_file(), reason="no shipped refinement unit")
+def test_run_tracked_with_refine_adds_the_refined_rows(tmp_path, tiny_run, capsys):
+    src = _write_input(tmp_path / "kp.npz", frames=20)
+    assert main(["perceive", "run", str(src), "--model", "tracked", "--refine", "-o", str(tmp_path / "out.mp4"),
+                 "--run", str(tiny_run), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["rows"]) == {"tracked", "tracked_bones", "refined", "refined_bones", "reference", "smoothed",
+                                "kinematic"}
+    assert out["rows"]["refined"]["mpjpe"] != pytest.approx(out["rows"]["reference"]["mpjpe"], rel=1e-3)
 
 
 @pytest.mark.parametrize(("override", "message"), [

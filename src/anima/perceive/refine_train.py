@@ -75,32 +75,41 @@ class Frames:
         return {f: torch.as_tensor(getattr(self, f), dtype=torch.float64) for f in FIELDS}
 
 
-def _target(ik: HumanEvaIK, joints: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(IK points ``[T, 15, 3]``, IK angles ``[T, D]``, ground truth ``[T, 15, 3]``) of 60 Hz joints at ``rate``."""
-    from anima.perceive.run import resample
-
-    gt, _ = resample(joints, FPS, rate)
-    root_pos, root_rot, angles = ik.solve(gt)
-    return ik.points_at(root_pos, root_rot, angles), angles, gt
+def _solve(ik: HumanEvaIK, joints: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The IK poses of several sequences in one call (the IK is per frame, and a call costs ~0.4 CPU s
+    however few its frames)."""
+    cuts = np.cumsum([len(j) for j in joints])[:-1]
+    return list(zip(*(np.split(a, cuts) for a in ik.solve(np.concatenate(joints))), strict=True))
 
 
-def view_frames(kinpose, ik: HumanEvaIK, keypoints: np.ndarray, confidence: np.ndarray, camera: Camera,
-                targets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], smoothing_s: float, rate: float) -> Frames:
-    """The samples of one view (60 Hz pixel keypoints ``[T, 15, 2]`` and confidences), one 30 Hz phase per
-    entry of ``targets`` (:func:`_target` of the take's joints from that phase on)."""
+def take_frames(kinpose, ik: HumanEvaIK, take: Take, variants: list[list[tuple[np.ndarray, np.ndarray]]],
+                cameras: dict[str, Camera], smoothing_s: float, rate: float) -> Frames:
+    """The samples of one take: ``variants[c]`` are the (60 Hz pixel keypoints ``[T, 15, 2]``, confidences)
+    inputs of camera ``c``, each seen in every 30 Hz phase (module docstring)."""
     from anima.perceive.lifter import estimate_world
     from anima.perceive.refine import evidence_of
-    from anima.perceive.tracked import reference_pose
+    from anima.perceive.run import resample
+    from anima.perceive.tracked import smoothed_estimate
+    from anima.perceive.train import camera_of
 
-    estimate = estimate_world(kinpose, keypoints, confidence, camera)
+    phases = range(round(FPS / rate))
+    gts = [resample(take.joints[p:], FPS, rate)[0] for p in phases]
+    targets = _solve(ik, gts)
+    inputs, evidence, truth = [], [], []
+    for c, views in enumerate(variants):
+        camera = camera_of(cameras, take, c)
+        for kp, conf in views:
+            estimate = estimate_world(kinpose, kp, conf, camera)
+            for p in phases:
+                inputs.append(smoothed_estimate(estimate[p:], FPS, rate, smoothing_s)[1])
+                evidence.append(evidence_of(kp[p:], conf[p:], camera, FPS, rate))
+                truth.append(p)
     parts = []
-    for phase, (points, angles, gt) in enumerate(targets):
-        _, _, (root_pos, root_rot, est_angles) = reference_pose(ik, estimate[phase:], FPS, rate, smoothing_s)
-        ev = evidence_of(keypoints[phase:], confidence[phase:], camera, FPS, rate)
-        n = len(gt)
-        parts.append(Frames(root_pos, root_rot, est_angles, ev.observed, ev.confidence,
-                            np.broadcast_to(camera.R, (n, 3, 3)), np.broadcast_to(camera.t, (n, 3)),
-                            points, angles, gt))
+    for (root_pos, root_rot, angles), ev, p in zip(_solve(ik, inputs), evidence, truth, strict=True):
+        n, (t_pos, t_rot, t_angles) = len(angles), targets[p]
+        parts.append(Frames(root_pos, root_rot, angles, ev.observed, ev.confidence,
+                            np.broadcast_to(ev.cam_rot, (n, 3, 3)), np.broadcast_to(ev.cam_t, (n, 3)),
+                            ik.points_at(t_pos, t_rot, t_angles), t_angles, gts[p]))
     return Frames.concat(parts)
 
 
@@ -112,24 +121,20 @@ def build_frames(kinpose, takes: list[Take], cameras: dict[str, Camera], cfg: Re
     from anima.perceive.corruption import CorruptionConfig, clean, corrupt, keyed_rng
     from anima.perceive.evaluate import input_keypoints
     from anima.perceive.ik import HUMANOID
-    from anima.perceive.train import camera_of
 
     ik = HumanEvaIK(load_preset(HUMANOID))
-    phases = round(FPS / rate)
     parts = []
     for take in takes:
-        targets = [_target(ik, take.joints[p:], rate) for p in range(phases)]
+        variants = []
         for c in range(NUM_CAMERAS):
-            name = f"{take.key}/C{c + 1}"
             if validation:
-                variants = [input_keypoints(take, c, "clean"), input_keypoints(take, c, "noisy")]
+                variants.append([input_keypoints(take, c, "clean"), input_keypoints(take, c, "noisy")])
             else:
-                variants = [clean(take.keypoints[c])] + [
+                name = f"{take.key}/C{c + 1}"
+                variants.append([clean(take.keypoints[c])] + [
                     corrupt(take.keypoints[c], FPS, keyed_rng(cfg.seed, f"refine/{name}/{k}"), CorruptionConfig())
-                    for k in range(cfg.noisy_draws)]
-            for kp, conf in variants:
-                parts.append(view_frames(kinpose, ik, kp, conf, camera_of(cameras, take, c), targets,
-                                         cfg.smoothing_s, rate))
+                    for k in range(cfg.noisy_draws)])
+        parts.append(take_frames(kinpose, ik, take, variants, cameras, cfg.smoothing_s, rate))
     return Frames.concat(parts)
 
 

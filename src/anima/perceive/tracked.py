@@ -142,12 +142,18 @@ def foot_points(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return out
 
 
+def smoothed_estimate(joints: np.ndarray, fps: float, rate: float, smoothing_s: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(the world joints ``[T, 15, 3]`` at ``fps`` resampled to ``rate``, the same smoothed: :func:`smooth`)."""
+    kinematic, _ = resample(np.asarray(joints, np.float64), fps, rate)
+    return kinematic, smooth(kinematic, smoothing_s, rate)
+
+
 def reference_pose(ik: HumanEvaIK, joints: np.ndarray, fps: float, rate: float, smoothing_s: float
                    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(the world joints ``[T, 15, 3]`` at ``fps`` resampled to ``rate``, the same smoothed (:func:`smooth`),
-    the IK pose of the smoothed ones: root positions, root rotations, angles; not grounded)."""
-    kinematic, _ = resample(np.asarray(joints, np.float64), fps, rate)
-    smoothed = smooth(kinematic, smoothing_s, rate)
+    """(:func:`smoothed_estimate`'s two, the IK pose of the smoothed joints: root positions, root rotations,
+    angles; not grounded)."""
+    kinematic, smoothed = smoothed_estimate(joints, fps, rate, smoothing_s)
     return kinematic, smoothed, ik.solve(smoothed)
 
 
