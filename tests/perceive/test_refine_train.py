@@ -23,7 +23,8 @@ from anima.perceive.refine_train import load_data, train_refiner
 from .conftest import synthetic_cameras
 from .test_ik import hand_posed
 
-TINY = RefineConfig(max_steps=4, steps_per_round=2, batch_size=8, hidden=8, iterations=2, noisy_draws=1)
+TINY = RefineConfig(max_steps=4, steps_per_round=2, batch_size=8, hidden=8, iterations=2, noisy_draws=1,
+                    synthetic_fraction=0.5)
 shipped = pytest.mark.skipif(not SHIPPED_REFINER.is_file(), reason="no shipped refinement unit")
 
 

@@ -85,6 +85,7 @@ def _eval(args: argparse.Namespace) -> int:
     from anima.perceive.evaluate import evaluate
     from anima.perceive.humaneva import load_humaneva
 
+    _check_refine(args)
     torch.set_num_threads(1)
     kinpose = models.kinpose(args.run)
     takes = load_humaneva().split(args.split)
@@ -144,6 +145,16 @@ def _refiner(args: argparse.Namespace):
     return models.refiner(args.refiner, args.refine_iterations) if args.refine else None
 
 
+def _check_refine(args: argparse.Namespace) -> None:
+    from anima.errors import ConfigError
+
+    if args.model != "tracked" and (args.refine or args.refiner or args.refine_iterations):
+        raise ConfigError("--refine, --refiner and --refine-iterations need --model tracked (the refinement works "
+                          "on the IK pose of the tracked pipeline)")
+    if args.refine_iterations is not None and args.refine_iterations < 1:
+        raise ConfigError(f"--refine-iterations must be >= 1, got {args.refine_iterations}")
+
+
 def _cameras(args: argparse.Namespace) -> int:
     from anima.perceive.cameras import humaneva_cameras
 
@@ -171,6 +182,7 @@ def _run(args: argparse.Namespace) -> int:
     from anima.perceive.run import estimate, read_keypoints, run_metrics, skeleton_frames, write_poses
     from anima.render import write_video
 
+    _check_refine(args)
     torch.set_num_threads(1)
     data = read_keypoints(args.keypoints)
     kinpose = models.kinpose(args.run)

@@ -62,9 +62,15 @@ class RefineConfig:
     angle_weight: float = option(0.1, "weight of the mean squared angle error (rad^2) beside the point error (m)")
     noisy_draws: int = option(2, "corrupted copies of every training view (beside its clean one)")
     smoothing_s: float = option(TRACKED_SMOOTHING_S, "smoothing of the estimate before IK (s), as --model tracked")
+    synthetic_fraction: float = option(0.0, "fraction of each batch of self-consistent samples: an estimate's own "
+                                            "pose perturbed, its exact keypoints, itself as the target")
+    synthetic_angle_rad: float = option(0.1, "synthetic samples: Gaussian angle perturbation (rad)")
+    synthetic_root_m: float = option(0.03, "synthetic samples: Gaussian root-position perturbation (m)")
     threads: int = option(1, "torch CPU threads")
 
     def __post_init__(self) -> None:
+        if not 0 <= self.synthetic_fraction <= 1 or self.synthetic_angle_rad < 0 or self.synthetic_root_m < 0:
+            raise ConfigError("synthetic_fraction in [0, 1], synthetic_angle_rad >= 0, synthetic_root_m >= 0")
         if self.minutes <= 0 or self.steps_per_round < 1 or self.batch_size < 1 or self.hidden < 1:
             raise ConfigError("minutes > 0, steps_per_round >= 1, batch_size >= 1, hidden >= 1")
         if self.iterations < 1 or self.noisy_draws < 0 or self.angle_weight < 0 or self.smoothing_s < 0:

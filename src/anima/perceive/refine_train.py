@@ -18,6 +18,13 @@ plus ``cfg.angle_weight`` times the mean squared angle error (rad^2), which hold
 (wrist twist, ankles) at the target's. The unit starts as the identity (its last layer zero: the
 unrefined IK pose), so training can only start from the input.
 
+**Self-consistent samples** (``cfg.synthetic_fraction`` of each batch): the real targets never reproject
+exactly onto the keypoints (``cmu08``'s proportions are not the subject's), so a unit trained on them alone
+may learn the dataset's corrections rather than to read the reprojection gradient. A synthetic sample takes
+an estimate's own pose as the truth, its exact projection (through the sample's camera, the sample's
+confidences) as the keypoints, and the pose perturbed (Gaussian, ``cfg.synthetic_angle_rad`` on every hinge,
+``cfg.synthetic_root_m`` on the root) as the input.
+
 **Validation** (the checkpoint's pick): the root-relative MPJPE (mm) of the refined points against the
 ground truth on the validation carve, clean and noisy frames together (the kinematic row of the
 evaluation; ``cmu08``'s proportions included). The round loop, checkpoints and ``--resume`` are
@@ -201,6 +208,18 @@ def sample_loss(unit: RefinementUnit, x: dict[str, torch.Tensor], angle_weight: 
             + angle_weight * ((angles - x["target_angles"]) ** 2).mean())
 
 
+def synthetic_batch(unit: RefinementUnit, x: dict[str, torch.Tensor], rng: np.random.Generator,
+                    angle_rad: float, root_m: float) -> dict[str, torch.Tensor]:
+    """Self-consistent samples (module docstring) made from the samples ``x`` (their estimates' poses)."""
+    with torch.no_grad():
+        points = unit.fk(x["root_pos"], x["root_rot"], x["angles"])
+        cam = points @ x["cam_rot"].transpose(-1, -2) + x["cam_t"].unsqueeze(-2)
+    noise_a = torch.from_numpy(rng.normal(0.0, angle_rad, x["angles"].shape))
+    noise_r = torch.from_numpy(rng.normal(0.0, root_m, x["root_pos"].shape))
+    return {**x, "observed": cam[..., :2] / cam[..., 2:3], "target_points": points, "target_angles": x["angles"],
+            "angles": x["angles"] + noise_a, "root_pos": x["root_pos"] + noise_r}
+
+
 def validation_mpjpe_mm(unit: RefinementUnit, x: dict[str, torch.Tensor]) -> float:
     """Root-relative MPJPE (mm) of the refined points against the ground truth over the samples ``x``."""
     from anima.metrics.pose import mpjpe_mm
@@ -236,7 +255,13 @@ def train_refiner(cfg: RefineConfig, data: RefineData, out_dir: str | Path, resu
 
     def batch_loss(rng: np.random.Generator) -> torch.Tensor:
         idx = torch.from_numpy(rng.integers(0, len(data.train), cfg.batch_size))
-        return sample_loss(unit, {k: v[idx] for k, v in train_x.items()}, cfg.angle_weight)
+        x = {k: v[idx] for k, v in train_x.items()}
+        n = round(cfg.synthetic_fraction * cfg.batch_size)
+        if n:
+            fake = synthetic_batch(unit, {k: v[:n] for k, v in x.items()}, rng, cfg.synthetic_angle_rad,
+                                   cfg.synthetic_root_m)
+            x = {k: torch.cat([fake[k], v[n:]]) for k, v in x.items()}
+        return sample_loss(unit, x, cfg.angle_weight)
 
     return train_rounds(cfg, unit, batch_loss, lambda: validation_mpjpe_mm(unit, val_x), out_dir, fixed, resume,
                         progress, train_key="train_loss", train_scale=1.0)
