@@ -8,8 +8,11 @@ environment steps (``--steps``, rounded up to a multiple of ``--population`` ite
 splits them over its population). A run whose ``summary.json``
 already reports the target steps is skipped, so killing and restarting this script (in this session or a
 later one) continues exactly where it stopped: PPO resumes from its atomic checkpoint, ``eval.csv`` from its
-last row. Runs go in the order seed-major (every env and method of seed 0 first), so a budget cut leaves
-whole seeds. Progress and wall/CPU times go to ``OUT/compare.log``.
+last row. A run already in ``--archive`` (its curves and summary, committed by
+``experiments/design_report.py`` after its final evaluation) is finished too, so the comparison goes on in a
+later session on a fresh checkout, where ``runs/`` is gone. Runs go in the order seed-major (every env and
+method of seed 0 first), so a budget cut leaves whole seeds. Progress and wall/CPU times go to
+``OUT/compare.log``.
 
 Settings cut from the digest for a 2-core CPU (see docs/results/design.md): batch 50,000 -> ``--batch``
 steps, PPO epochs 10 -> 3, minibatch 2048 -> 1024, policy lr 5e-5 -> 3e-4, value lr 3e-4 -> 1e-3. Kept:
@@ -45,9 +48,15 @@ def iterations_for(steps: int, batch: int, population: int) -> int:
     return population * math.ceil(math.ceil(steps / batch) / population)
 
 
-def finished(run: Path, target_steps: int) -> bool:
-    path = run / "summary.json"
-    return path.is_file() and json.loads(path.read_text()).get("env_steps", 0) >= target_steps
+ARCHIVE = Path(__file__).with_name("design_compare_runs")
+
+
+def finished(run: Path, target_steps: int, archive: Path = ARCHIVE) -> bool:
+    """Whether ``run`` (in the output folder, or archived under its name) reached ``target_steps``."""
+    for path in (run / "summary.json", archive / run.name / "summary.json"):
+        if path.is_file() and json.loads(path.read_text()).get("env_steps", 0) >= target_steps:
+            return True
+    return False
 
 
 def train_command(args: argparse.Namespace, method: str, env: str, seed: int) -> tuple[list[str], int]:
@@ -78,6 +87,7 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=ENVS)
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--archive", type=Path, default=ARCHIVE, help="finished runs of earlier sessions")
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -86,7 +96,7 @@ def main() -> int:
             for method in args.methods:
                 cmd, target = train_command(args, method, env, seed)
                 run = args.out / run_name(method, env, seed)
-                if finished(run, target):
+                if finished(run, target, args.archive):
                     continue
                 if args.dry_run:
                     print(" ".join(cmd))

@@ -7,16 +7,24 @@ Reads ``RUNS/<method>-<env>-s<seed>`` (written by ``experiments/design_compare.p
 periodic evaluation, mean +- std over seeds; random search = best member so far), ``docs/figures/
 design_<tag>_designs_<envs>.png`` (the seed-0 final designs), ``experiments/design_<tag>_results.json`` (one record
 per finished run: final design evaluated over ``--episodes`` episodes with mean controls and again with
-sampled controls, as ``anima design evaluate RUN [--sampled] --json``) and prints the markdown table of
+sampled controls, as ``anima design evaluate RUN [--sampled] --json``; a run with a record is not evaluated
+again unless ``--reevaluate``) and prints the markdown table of
 docs/results/design.md (mean +- std over seeds, and Transform2Act / random search forward distance).
 ``--ship`` copies every method's seed-0 run to ``assets/pretrained/design/<method>/<env>.pt`` (seed 0 by
 rule, never the best seed).
+
+A fresh checkout has no ``runs/``, so the comparison spans sessions through ``--archive`` (committed):
+each finished run is evaluated once, its record kept in the results file (keyed by env, method and seed),
+and its ``summary.json`` and ``eval.csv`` files (random search: every member's) copied to
+``ARCHIVE/<run>/``; the curves are drawn from the runs folder, else from the archive, and
+``experiments/design_compare.py`` skips archived runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +37,32 @@ from anima.render import write_png
 
 ENVS = ("locomotion-2d", "gap-crosser", "locomotion-3d", "swimmer")
 METHODS = {"transform2act": "Transform2Act", "random-search": "random graph search", "no-gnn": "T2A w/o GNN"}
+ARCHIVE = Path(__file__).with_name("design_compare_runs")
 
 
-def _runs(root: Path, method: str, env: str) -> list[Path]:
-    """Runs with evaluations (random search: in its member directories)."""
-    return sorted(p for p in root.glob(f"{method}-{env}-s*")
-                  if (p / "eval.csv").is_file() or any(p.glob("member*/eval.csv")))
+def _has_curve(run: Path) -> bool:
+    return (run / "eval.csv").is_file() or any(run.glob("member*/eval.csv"))
+
+
+def _runs(root: Path, method: str, env: str, archive: Path = ARCHIVE) -> list[Path]:
+    """Runs with evaluations (random search: in its member directories), each from the runs folder, else
+    from the archive of earlier sessions."""
+    local = {p.name: p for p in root.glob(f"{method}-{env}-s*") if _has_curve(p)}
+    kept = {p.name: p for p in archive.glob(f"{method}-{env}-s*") if _has_curve(p)}
+    return [local.get(name, kept.get(name)) for name in sorted(kept | local)]
+
+
+def _archive(run: Path, archive: Path) -> None:
+    """Copy what the report needs of a finished run (its summary and evaluation curves) to ``archive``."""
+    out = archive / run.name
+    for path in [run / "summary.json", *run.glob("eval.csv"), *run.glob("member*/eval.csv")]:
+        target = out / path.relative_to(run)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, target)
+
+
+def _key(record: dict) -> tuple[str, str, int]:
+    return record["env"], record["method"], int(record["seed"])
 
 
 def _evaluate(run: Path, episodes: int) -> dict:
@@ -82,12 +110,16 @@ def main() -> None:
     parser.add_argument("--figures", type=Path, default=Path("docs/figures"))
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--ship", action="store_true")
+    parser.add_argument("--archive", type=Path, default=ARCHIVE, help="finished runs of earlier sessions")
+    parser.add_argument("--reevaluate", action="store_true", help="evaluate runs that already have a record")
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=ENVS)
     args = parser.parse_args()
     args.figures.mkdir(parents=True, exist_ok=True)
-    records, pictures = [], []
+    results = Path(f"experiments/design_{args.tag}_results.json")
+    kept = {_key(r): r for r in json.loads(results.read_text())} if results.is_file() else {}
+    pictures = []
     for env in args.envs:
-        groups = {label: _runs(args.runs, m, env) for m, label in METHODS.items()}
+        groups = {label: _runs(args.runs, m, env, args.archive) for m, label in METHODS.items()}
         groups = {k: v for k, v in groups.items() if v}
         if not groups:
             continue
@@ -95,13 +127,16 @@ def main() -> None:
         plot_curves(groups, args.figures / f"design_{args.tag}_{env}_reward.png", title=f"{env}: reward",
                     metric="reward_mean", ylabel="episode reward, mean control")
         for method in METHODS:
-            for run in _runs(args.runs, method, env):
+            for run in sorted(args.runs.glob(f"{method}-{env}-s*")):
                 if not (run / "summary.json").is_file():
                     continue  # unfinished: curve only
-                rec = _evaluate(run, args.episodes)
-                records.append(rec)
-                print(json.dumps({k: v for k, v in rec.items() if k != "design"}), flush=True)
-                if rec["seed"] == 0:
+                seed = int(run.name.rsplit("-s", 1)[1])
+                if (env, method, seed) not in kept or args.reevaluate:  # each finished run evaluated once
+                    rec = _evaluate(run, args.episodes)
+                    kept[_key(rec)] = rec
+                    print(json.dumps({k: v for k, v in rec.items() if k != "design"}), flush=True)
+                _archive(run, args.archive)
+                if seed == 0:
                     pictures.append(design_picture(env, load_run(run).design, 320, 240))
                     if args.ship:
                         path = ship(run, shipped_path(env, method), method)
@@ -111,9 +146,7 @@ def main() -> None:
         rows = [np.concatenate(pictures[i:i + 3] + [blank] * (3 - len(pictures[i:i + 3])), 1)
                 for i in range(0, len(pictures), 3)]
         write_png(args.figures / f"design_{args.tag}_designs_{'_'.join(args.envs)}.png", np.concatenate(rows, 0))
-    results = Path(f"experiments/design_{args.tag}_results.json")
-    kept = [r for r in json.loads(results.read_text()) if r["env"] not in args.envs] if results.is_file() else []
-    records = sorted(kept + records, key=lambda r: (ENVS.index(r["env"]), r["method"], r["seed"]))
+    records = sorted(kept.values(), key=lambda r: (ENVS.index(r["env"]), r["method"], r["seed"]))
     results.write_text(json.dumps(records, indent=1) + "\n")
     print(_table(records))
 
