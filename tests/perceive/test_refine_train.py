@@ -21,7 +21,6 @@ from anima.perceive.refine import Evidence, refine_sequence
 from anima.perceive.refine_train import load_data, train_refiner
 
 from .conftest import synthetic_cameras
-from .test_ik import hand_posed
 
 TINY = RefineConfig(max_steps=4, steps_per_round=2, batch_size=8, hidden=8, iterations=2, noisy_draws=1,
                     synthetic_fraction=0.5)
@@ -84,13 +83,28 @@ def _exact_evidence(skeleton, root_pos, root_rot, angles) -> Evidence:
     return Evidence(c[..., :2] / c[..., 2:3], np.ones(points.shape[:2]), cam.R, cam.t)
 
 
+def _walk_poses(skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Three frames of the shipped CMU walk on ``cmu08``, 4 m in front of the first synthetic camera."""
+    from anima.humanoid import retarget
+    from anima.motion import load_motion
+    from anima.motion.rotations import quat_to_matrix
+    from anima.paths import ASSETS
+
+    walk = retarget(load_motion(ASSETS / "mocap" / "02_01.amc"), skeleton).resample(30.0).slice(0, 30)
+    root_pos = walk.root_pos[::10] - walk.root_pos[::10].mean(0) + [0.3, 0.0, walk.root_pos[:, 2].mean()]
+    return root_pos, quat_to_matrix(walk.root_quat[::10]), walk.angles[::10]
+
+
 @shipped
 def test_the_shipped_unit_moves_a_perturbed_pose_towards_the_truth(skeleton):
+    """Four hinges and the root off at once (68 mm): the shipped unit brings the pose back towards its own
+    exact keypoints (to 51 mm). It is not a general corrector: trained on real frames only, it makes a
+    single small perturbation worse (docs/results/perceive.md, part 3)."""
     from anima.perceive.models import refiner
 
     unit, ik = refiner(), HumanEvaIK(skeleton)
-    root_pos, root_rot, angles = hand_posed(skeleton)
-    evidence = _exact_evidence(skeleton, root_pos, root_rot, angles)
+    root_pos, root_rot, angles = _walk_poses(skeleton)
+    evidence = _exact_evidence(skeleton, root_pos, root_rot, angles)  # the truth's own keypoints
     truth = ik.points_at(root_pos, root_rot, angles)
     perturbed = angles.copy()
     for name, delta in (("ltibia_x", 0.3), ("rfemur_x", -0.25), ("lradius_x", 0.3), ("rhumerus_z", 0.25)):
@@ -107,7 +121,7 @@ def test_the_shipped_unit_reads_the_keypoints(skeleton):
     from anima.perceive.models import refiner
 
     unit, ik = refiner(), HumanEvaIK(skeleton)
-    root_pos, root_rot, angles = hand_posed(skeleton)
+    root_pos, root_rot, angles = _walk_poses(skeleton)
     evidence = _exact_evidence(skeleton, root_pos, root_rot, angles)
     refined = refine_sequence(unit, root_pos, root_rot, angles, evidence, ik.limits)[1]
     observed = evidence.observed.copy()

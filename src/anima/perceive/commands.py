@@ -116,7 +116,8 @@ def _eval_tracked(args: argparse.Namespace, kinpose, takes: list) -> int:
     from anima.perceive.tracked import ROWS, evaluate_tracked, load_tracked
 
     tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals,
-                           smoothing_s=args.smoothing, refiner=_refiner(args))
+                           smoothing_s=args.smoothing, refiner=_refiner(args),
+                           evidence_smoothing_s=_refine_smoothing(args))
     progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     res = evaluate_tracked(kinpose.model, tracker, takes, models.cameras(), args.input, kinpose.sole_offset_m,
                            progress)
@@ -145,12 +146,19 @@ def _refiner(args: argparse.Namespace):
     return models.refiner(args.refiner, args.refine_iterations) if args.refine else None
 
 
+def _refine_smoothing(args: argparse.Namespace) -> float:
+    from anima.perceive.config import REFINE_SMOOTHING_S
+
+    return 0.0 if not args.refine else REFINE_SMOOTHING_S if args.refine_smoothing is None else args.refine_smoothing
+
+
 def _check_refine(args: argparse.Namespace) -> None:
     from anima.errors import ConfigError
 
-    if args.model != "tracked" and (args.refine or args.refiner or args.refine_iterations):
-        raise ConfigError("--refine, --refiner and --refine-iterations need --model tracked (the refinement works "
-                          "on the IK pose of the tracked pipeline)")
+    if args.model != "tracked" and (args.refine or args.refiner or args.refine_iterations
+                                    or args.refine_smoothing is not None):
+        raise ConfigError("--refine and its options need --model tracked (the refinement works on the IK pose of "
+                          "the tracked pipeline)")
     if args.refine_iterations is not None and args.refine_iterations < 1:
         raise ConfigError(f"--refine-iterations must be >= 1, got {args.refine_iterations}")
 
@@ -214,7 +222,8 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
     from anima.perceive.tracked import load_tracked, sequence_rows, track
     from anima.render import write_video
 
-    tracker = load_tracked(args.tracker, smoothing_s=args.smoothing, refiner=_refiner(args))
+    tracker = load_tracked(args.tracker, smoothing_s=args.smoothing, refiner=_refiner(args),
+                           evidence_smoothing_s=_refine_smoothing(args))
     seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem,
                 evidence=evidence_of(data.keypoints, data.confidence, data.camera, data.fps, tracker.fps))
     if args.out_npz:
@@ -231,7 +240,7 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
 
 
 def _add_tracked_flags(parser: argparse.ArgumentParser) -> None:
-    from anima.perceive.config import TRACKED_SMOOTHING_S
+    from anima.perceive.config import REFINE_SMOOTHING_S, TRACKED_SMOOTHING_S
 
     parser.add_argument("--tracker", default="tracker",
                         help="--model tracked: the tracker (shipped name, run, checkpoint)")
@@ -242,6 +251,9 @@ def _add_tracked_flags(parser: argparse.ArgumentParser) -> None:
                         help="--model tracked: refine the IK pose on the keypoints (SimPoE's refinement unit) "
                              "before tracking; adds the rows refined, refined_bones")
     parser.add_argument("--refiner", default=None, help="--refine: the unit (run or checkpoint; default: shipped)")
+    parser.add_argument("--refine-smoothing", type=float, default=None,
+                        help="--refine: Gaussian sigma (s) on the keypoints the unit reads, confidence-weighted "
+                             f"(default {REFINE_SMOOTHING_S}: picked on the validation carve)")
     parser.add_argument("--refine-iterations", type=int, default=None,
                         help="--refine: iterations (default: the number it was trained with)")
 

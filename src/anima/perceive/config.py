@@ -13,6 +13,8 @@ MODELS = ("kinematic", "tracked")
 INPUTS = ("clean", "noisy")
 TRACKED_SMOOTHING_S = 0.067
 """``--model tracked``'s smoothing of the estimate (s), picked on the validation carve (docs/results/perceive.md)."""
+REFINE_SMOOTHING_S = 0.067
+"""``--refine``'s smoothing of the keypoints the unit reads (s), picked on the validation carve (part 3)."""
 
 
 @dataclasses.dataclass(frozen=True)

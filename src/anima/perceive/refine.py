@@ -157,6 +157,25 @@ def evidence_of(keypoints: np.ndarray, confidence: np.ndarray, camera, fps: floa
     return Evidence(camera.normalized(kp), conf, camera.R, camera.t)
 
 
+def smooth_evidence(evidence: Evidence, sigma_s: float, rate: float) -> Evidence:
+    """``evidence`` at ``rate`` low-passed in time like the estimate (:func:`anima.perceive.tracked.smooth`:
+    a Gaussian of ``sigma_s`` seconds, the same look-ahead), confidence-weighted so that a dropped joint's
+    (0, 0) never enters: keypoints ``G*(c x) / G*c``, confidences ``G*c`` (``sigma_s = 0``: unchanged)."""
+    if sigma_s <= 0:
+        return evidence
+    from scipy.ndimage import gaussian_filter1d
+
+    from anima.perceive.tracked import SMOOTHING_TRUNCATE
+
+    def low_pass(a: np.ndarray) -> np.ndarray:
+        return gaussian_filter1d(a, sigma_s * rate, axis=0, mode="nearest", truncate=SMOOTHING_TRUNCATE)
+
+    weight = low_pass(evidence.confidence)
+    observed = low_pass(evidence.observed * evidence.confidence[..., None]) / np.maximum(weight, 1e-12)[..., None]
+    return Evidence(np.where(weight[..., None] > 0, observed, evidence.observed), weight, evidence.cam_rot,
+                    evidence.cam_t)
+
+
 def refine_sequence(unit: RefinementUnit, root_pos: np.ndarray, root_rot: np.ndarray, angles: np.ndarray,
                     evidence: Evidence, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(root positions ``[T, 3]``, angles ``[T, D]`` clipped to ``limits [D, 2]``) of the poses ``root_pos``,

@@ -73,6 +73,7 @@ class Tracker:
     angle_residuals: bool = True
     smoothing_s: float = 0.0
     refiner: object | None = None  # anima.perceive.refine.RefinementUnit: --refine
+    evidence_smoothing_s: float = 0.0  # the keypoints' smoothing before the refinement (refine.smooth_evidence)
 
     @property
     def fps(self) -> float:
@@ -80,13 +81,15 @@ class Tracker:
 
 
 def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True,
-                 smoothing_s: float = 0.0, refiner: object | None = None) -> Tracker:
+                 smoothing_s: float = 0.0, refiner: object | None = None, evidence_smoothing_s: float = 0.0
+                 ) -> Tracker:
     """The tracker ``run`` (a shipped name, run folder or checkpoint) on its ``cmu08`` humanoid.
     ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference;
     ``smoothing_s``: the estimate's smoothing (:func:`smooth`); ``refiner``: a refinement unit (module
-    docstring)."""
-    if not 0.0 <= smoothing_s <= MAX_SMOOTHING_S:
-        raise ValueError(f"smoothing_s must lie in [0, {MAX_SMOOTHING_S}] s, got {smoothing_s}")
+    docstring) and ``evidence_smoothing_s`` the smoothing of the keypoints it reads."""
+    for name, sigma in (("smoothing_s", smoothing_s), ("evidence_smoothing_s", evidence_smoothing_s)):
+        if not 0.0 <= sigma <= MAX_SMOOTHING_S:
+            raise ValueError(f"{name} must lie in [0, {MAX_SMOOTHING_S}] s, got {sigma}")
     from anima.humanoid import HumanoidConfig, build_humanoid, load_preset
     from anima.track.runs import load_tracker
 
@@ -94,7 +97,8 @@ def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: boo
     env_cfg = cfg.env_config()
     skeleton = load_preset(env_cfg.humanoid)
     model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
-    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s, refiner)
+    return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s, refiner,
+                   evidence_smoothing_s)
 
 
 @dataclasses.dataclass
@@ -163,7 +167,7 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
     A sequence of a single frame at the tracker's rate has no step to simulate: the humanoid stands on the
     reference."""
     from anima.humanoid import motion_to_qpos
-    from anima.perceive.refine import refine_sequence
+    from anima.perceive.refine import refine_sequence, smooth_evidence
     from anima.track.follow import follow_motion
 
     start = time.process_time()
@@ -176,6 +180,7 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
         if evidence is None:
             raise ValueError("a tracker with a refinement unit needs the keypoints (evidence) of the sequence")
         start = time.process_time()
+        evidence = smooth_evidence(evidence, tracker.evidence_smoothing_s, tracker.fps)
         refined_pos, refined = refine_sequence(tracker.refiner, root_pos, root_rot, angles, evidence,
                                                tracker.ik.limits)
         unrefined = motion
@@ -311,7 +316,8 @@ def evaluate_tracked(kinpose, tracker: Tracker, takes: list, cameras: dict, vari
            "fps": frames / follow_s, "fps_pipeline": frames / (follow_s + ik_s + lift_s + refine_s),
            "sequences": NUM_CAMERAS * len(takes), "rate_hz": tracker.fps, "sole_offset_m": sole_m,
            "residual": tracker.residual, "angle_residuals": tracker.angle_residuals,
-           "smoothing_s": tracker.smoothing_s, "refine": tracker.refiner is not None}
+           "smoothing_s": tracker.smoothing_s, "refine": tracker.refiner is not None,
+           "evidence_smoothing_s": tracker.evidence_smoothing_s}
     if tracker.refiner is not None:
         out.update(fps_refine=frames / refine_s, fps_refine_streaming=_streaming_refine_fps(
             kinpose, tracker, max(takes, key=lambda t: t.num_frames), cameras, variant))
