@@ -2,11 +2,12 @@
 
     nice -n 19 python3 experiments/synth_ship_control.py runs/synth/mix-control [--recheck 48] [--ship]
 
-Prints every validation record of the run (iteration, CPU s, resets per tracked motion, MAE, FAE on the
-protocol's validation windows). With ``--recheck N`` it scores the picked ``best.pt`` and the starting tracker
-again on N validation windows (more than the run's periodic validations used, so a pick that won by the
-noise of a few windows shows it). ``--ship`` ships the pick if it beat the starting tracker (and, with
-``--recheck``, has fewer resets per motion there as well): it writes ``best.pt`` as
+Prints the run's training episodes per block of iterations (``progress.csv``: mean segments completed and
+length of the episodes that ended) and every validation record (iteration, CPU s, resets per tracked
+motion, MAE, FAE on the protocol's validation windows). With ``--recheck N`` it scores the picked ``best.pt``
+and the starting tracker again on N validation windows (more than the run's periodic validations used, so a
+pick that won by the noise of a few windows shows it). ``--ship`` ships the pick if it beat the starting
+tracker (and, with ``--recheck``, has fewer resets per motion there as well): it writes ``best.pt`` as
 ``assets/pretrained/synthesize/<protocol>_control.pt`` (float16 weight matrices,
 :func:`anima.track.runs.ship_tracker`), which the synthesis commands then use by default
 (:func:`anima.synthesize.checkpoints.default_tracker`). The test split plays no part.
@@ -15,8 +16,10 @@ noise of a few windows shows it). ``--ship`` ships the pick if it beat the start
 from __future__ import annotations
 
 import argparse
+import csv
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from anima.checkpoint import load_checkpoint
@@ -43,6 +46,16 @@ def recheck(run: Path, control: dict, windows: int) -> bool:
     return scores["picked"]["resets_per_motion"] < scores["starting tracker"]["resets_per_motion"]
 
 
+def training_blocks(run: Path, block: int = 8) -> None:
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    for b in range(0, len(rows), block):
+        part = rows[b : b + block]
+        segments = np.mean([float(r["synth/segments"]) for r in part])
+        length = np.mean([float(r["charts/episode_length"]) for r in part])
+        print(f"iterations {part[0]['iteration']}-{part[-1]['iteration']}: episodes completed {segments:.3f} "
+              f"segments, {length:.1f} steps (means of the iterations' ended episodes)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="train-control run folder")
@@ -51,6 +64,7 @@ def main() -> None:
     args = parser.parse_args()
     extra = load_checkpoint(args.run / CHECKPOINT_FILE)["extra"]
     protocol, records, best = extra["control"]["protocol"], extra["val"], extra["best"]
+    training_blocks(args.run)
     for r in records:
         print(f"it {r['iteration']:4d}  {r['cpu_seconds']:7.0f} CPU s  resets/motion {r['resets_per_motion']:.3f} "
               f"({r['resets']:.0f} / {r['tracked']:.0f})  MAE {r['mae']:.3f}  FAE {r['fae']:.3f}")
