@@ -93,7 +93,8 @@ def test_evaluate_tracked_reports_every_row_resets_and_speed(tracker, humaneva_f
     torch.manual_seed(0)
     lifter = CausalLifter(LifterArch((3,), channels=8, dropout=0.0))
     res = evaluate_tracked(lifter, tracker, data.test[:1], cams, "clean", sole_offset_m(data.all_train_takes()))
-    assert set(res["rows"]) == set(ROWS) and res["mpjpe"] == res["rows"]["tracked"]["mpjpe"]
+    assert set(res["rows"]) == set(ROWS) - {"refined", "refined_bones"}  # those need --refine
+    assert res["mpjpe"] == res["rows"]["tracked"]["mpjpe"]
     assert res["sequences"] == 3 and res["frames"] == 3 * 60  # 120 frames at 60 Hz -> 60 at 30 Hz, 3 cameras
     assert res["fps"] > res["fps_pipeline"] > 0 and res["resets"] >= 0
     kin, ref = res["rows"]["kinematic"], res["rows"]["reference"]
