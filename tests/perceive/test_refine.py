@@ -65,3 +65,19 @@ def test_a_pose_that_reprojects_exactly_is_left_unchanged(skeleton):
     moved = exact.clone()
     moved[:, 4] += 0.05  # one wrist seen elsewhere: now the pose changes
     assert not torch.allclose(unit(root_pos, root_rot, angles, moved, confidence, rot, t)[1], angles)
+
+
+def test_smoothing_the_evidence_never_lets_a_dropped_joint_in():
+    from anima.perceive.refine import Evidence, smooth_evidence
+
+    t = 30
+    observed = np.tile(np.array([0.1, -0.2]), (t, 15, 1)) + np.linspace(0, 0.03, t)[:, None, None]  # linear drift
+    confidence = np.ones((t, 15))
+    observed[12, 3], confidence[12, 3] = 0.0, 0.0  # dropped as OpenPose writes it: (0, 0), confidence 0
+    ev = Evidence(observed, confidence, np.eye(3), np.zeros(3))
+    smoothed = smooth_evidence(ev, 0.067, 30.0)
+    expected = 0.1 + np.linspace(0, 0.03, t)[12]  # the drift at frame 12, from its neighbours only
+    assert smoothed.observed[12, 3, 0] == pytest.approx(expected, abs=2e-3)
+    assert 0.0 < smoothed.confidence[12, 3] < 1.0 and smoothed.confidence[12, 2] == pytest.approx(1.0)
+    np.testing.assert_allclose(smoothed.observed[9:21, 0], observed[9:21, 0], atol=1e-9)  # linear: kept inside
+    assert smooth_evidence(ev, 0.0, 30.0) is ev
