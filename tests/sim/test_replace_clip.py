@@ -118,6 +118,7 @@ def test_the_env_after_replace_behaves_as_an_env_built_on_the_new_clip(clips, ob
         np.testing.assert_array_equal(o[1], od[0])
         np.testing.assert_array_equal(r[1], rd[0])
         np.testing.assert_array_equal(o[0], ou[0])
+        np.testing.assert_array_equal(r[0], ru[0])
         assert term[1] == termd[0] and info["clip_end"][1] == infod["clip_end"][0]
         if termd[0]:
             break
