@@ -3,7 +3,8 @@
 Run once at a commit whose env is the reference (``python tests/sim/make_env_golden.py``; recorded at
 cb279db; the ``tracking_cyclic`` case at 5993a76, the commit before the env's device path, with
 ``python tests/sim/make_env_golden.py tracking_cyclic``, which adds one case and keeps the others);
-``test_env_golden`` then checks that the env still computes exactly these arrays, bit for bit, for the
+``test_env_golden`` then checks that the env still computes these arrays (to 1e-8 across CPUs, bit for bit
+with ``ANIMA_GOLDEN_EXACT=1`` on the recording machine) for the
 paths the speed work touches: both observations (imitation with phase, tracking with future frames over a
 library of two clips, also as loops: cyclic clips wrap with root offsets), every RFC mode, every info key,
 random starts and the resets of finished worlds as the rollout runner does them, and the simulated states.
