@@ -1,8 +1,9 @@
 """Record a few steps of the single-clip imitation env (the walk) into ``fixtures/walk_c1277ed.npz``.
 
 Run once at commit c1277ed (``python tests/track/make_walk_fixture.py``); ``test_single_clip_unchanged``
-then checks that the env still computes exactly these observations and rewards, bit for bit, so policies
-trained on that commit keep working on the multi-clip env.
+then checks that the env still computes these observations and rewards (``tests/golden.py``: to 1e-8 across
+CPUs, bit for bit with ``ANIMA_GOLDEN_EXACT=1``), so policies trained on that commit keep working on the
+multi-clip env.
 """
 
 from __future__ import annotations
