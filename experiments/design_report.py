@@ -4,7 +4,7 @@
 
 Reads ``RUNS/<method>-<env>-s<seed>`` (written by ``experiments/design_compare.py``). Writes
 ``docs/figures/design_<tag>_<env>.png`` (forward distance with mean controls, and reward, from each run's
-periodic evaluation, mean +- std over seeds; random search = best member so far), ``docs/figures/
+periodic evaluation, mean +- std over the finished seeds; random search = best member so far), ``docs/figures/
 design_<tag>_designs_<envs>.png`` (the seed-0 final designs), ``experiments/design_<tag>_results.json`` (one record
 per finished run: final design evaluated over ``--episodes`` episodes with mean controls and again with
 sampled controls, as ``anima design evaluate RUN [--sampled] --json``; a run with a record is not evaluated
@@ -41,12 +41,15 @@ ARCHIVE = Path(__file__).with_name("design_compare_runs")
 
 
 def _has_curve(run: Path) -> bool:
-    return (run / "eval.csv").is_file() or any(run.glob("member*/eval.csv"))
+    """A finished run with evaluations: the curves are of the runs the table scores (an unfinished run's
+    shorter curve would cut every curve of its env at its last evaluation)."""
+    done = (run / "summary.json").is_file()
+    return done and ((run / "eval.csv").is_file() or any(run.glob("member*/eval.csv")))
 
 
 def _runs(root: Path, method: str, env: str, archive: Path = ARCHIVE) -> list[Path]:
-    """Runs with evaluations (random search: in its member directories), each from the runs folder, else
-    from the archive of earlier sessions."""
+    """Finished runs with evaluations (random search: in its member directories), each from the runs
+    folder, else from the archive of earlier sessions."""
     local = {p.name: p for p in root.glob(f"{method}-{env}-s*") if _has_curve(p)}
     kept = {p.name: p for p in archive.glob(f"{method}-{env}-s*") if _has_curve(p)}
     return [local.get(name, kept.get(name)) for name in sorted(kept | local)]
