@@ -130,6 +130,8 @@ def test_a_fall_ends_the_episode_as_the_env_does(pasts):
 def test_bad_settings_are_refused_before_any_work(pasts, tmp_path, capsys):
     with pytest.raises(ConfigError, match="physics c"):
         DualLoopEnv(dataclasses.replace(NO_FALLS, physics="warp"), 1, _recording(), pasts)
+    with pytest.raises(ConfigError, match="stable_pd"):
+        DualLoopEnv(dataclasses.replace(NO_FALLS, stable_pd=True), 1, _recording(), pasts)
     with pytest.raises(ConfigError, match="no past"):
         DualLoopEnv(NO_FALLS, 1, _recording(), [p[:PAST] for p in pasts])
     assert main(["train-control", "--out", str(tmp_path / "run"), "--steps-per-iteration", "1000"]) == 1

@@ -65,8 +65,11 @@ class DualLoopEnv:
 
     def __init__(self, env_cfg: ImitationConfig, num_envs: int, predictor: Predictor, pasts: list[np.ndarray],
                  segments: int = 5):
-        if env_cfg.physics != "c" or env_cfg.stable_pd:
+        if env_cfg.physics != "c":
             raise ConfigError("DualLoopEnv: kappa runs on the host, so the env must be physics c (numpy)")
+        if env_cfg.stable_pd:
+            raise ConfigError("DualLoopEnv: stable_pd is not supported (the trackers it fine-tunes were trained "
+                              "with MuJoCo's PD actuators; stable PD would change their dynamics)")
         if segments < 1:
             raise ConfigError(f"DualLoopEnv: segments must be >= 1, got {segments}")
         self.pasts = [np.asarray(p, dtype=np.float64) for p in pasts if len(p) >= PAST + 1]
