@@ -38,15 +38,18 @@ AXES = {"x": 0, "y": 1, "z": 2}
 GRADIENT_SCALE = 100.0  # z is ~1e-2 in normalized coordinates: bring it to the MLP's unit range
 
 
-def _axis_rotation(axis: int, theta: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices ``[B, 3, 3]`` about coordinate axis ``axis`` by ``theta [B]``."""
-    c, s = torch.cos(theta), torch.sin(theta)
-    out = torch.zeros(*theta.shape, 3, 3, dtype=theta.dtype)
-    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic order: the right-handed sign of every axis (y included)
-    out[..., axis, axis] = 1.0
-    out[..., i, i], out[..., j, j] = c, c
-    out[..., i, j], out[..., j, i] = -s, s
-    return out
+def _axis_patterns(axes: list[int]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(fixed, cos, sin)`` ``[D, 3, 3]`` for rotations about coordinate axes ``axes``: the rotation by
+    ``theta`` about ``axes[k]`` is ``fixed[k] + cos(theta) cos[k] + sin(theta) sin[k]`` (entries 0, 1 or -1,
+    so every entry is exactly 1, 0, cos or +-sin). All of a pose's DoF rotations are then three array
+    operations instead of a handful of small ones per DoF, which is what a frame streamed alone costs."""
+    fixed, cos, sin = (torch.zeros(len(axes), 3, 3, dtype=torch.float64) for _ in range(3))
+    for k, axis in enumerate(axes):
+        i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic order: the right-handed sign of every axis (y included)
+        fixed[k, axis, axis] = 1.0
+        cos[k, i, i] = cos[k, j, j] = 1.0
+        sin[k, i, j], sin[k, j, i] = -1.0, 1.0
+    return fixed, cos, sin
 
 
 class TorchKinematics(nn.Module):
@@ -58,8 +61,10 @@ class TorchKinematics(nn.Module):
 
         self.skeleton = skeleton
         self.parents = [j.parent for j in skeleton.joints]
-        self.axes = [[AXES[a] for a in j.dof_axes] for j in skeleton.joints]
         self.slices = skeleton.dof_slices
+        fixed, cos, sin = _axis_patterns([AXES[a] for j in skeleton.joints for a in j.dof_axes])
+        for name, pattern in (("axis_fixed", fixed), ("axis_cos", cos), ("axis_sin", sin)):
+            self.register_buffer(name, pattern, persistent=False)  # derived from the skeleton: not in a checkpoint
         self.register_buffer("offsets", torch.as_tensor(skeleton.offsets, dtype=torch.float64))
         self.register_buffer("rest", torch.as_tensor(quat_to_matrix(skeleton.rest_quats), dtype=torch.float64))
         anchors = anchors_of(skeleton)
@@ -71,6 +76,8 @@ class TorchKinematics(nn.Module):
         """Points ``[B, 15, 3]`` of root positions ``[B, 3]``, rotations ``[B, 3, 3]`` and angles ``[B, D]``."""
         pos: list[torch.Tensor] = []
         rot: list[torch.Tensor] = []
+        c, s = torch.cos(angles)[..., None, None], torch.sin(angles)[..., None, None]
+        dof_rot = self.axis_fixed + c * self.axis_cos + s * self.axis_sin  # [B, D, 3, 3]
         for i, p in enumerate(self.parents):
             if p < 0:
                 pos.append(root_pos)
@@ -78,8 +85,8 @@ class TorchKinematics(nn.Module):
                 continue
             pos.append(pos[p] + (rot[p] @ self.offsets[i][:, None])[..., 0])
             frame = rot[p] @ self.rest[i]
-            for axis, k in zip(self.axes[i], range(self.slices[i].start, self.slices[i].stop), strict=True):
-                frame = frame @ _axis_rotation(axis, angles[:, k])
+            for k in range(self.slices[i].start, self.slices[i].stop):
+                frame = frame @ dof_rot[:, k]
             rot.append(frame)
         return torch.stack([pos[j] + (rot[j] @ self.anchor_offsets[k][:, None])[..., 0]
                             for k, j in enumerate(self.anchor_joints)], dim=1)
