@@ -86,18 +86,20 @@ def _pm(values: list[float], digits: int = 2) -> str:
 
 def _table(records: list[dict]) -> str:
     lines = ["| env | method | seeds | env steps | distance (m), mean ctrl | distance (m), sampled | "
-             "reward, mean ctrl | reward, sampled | joints | T2A / RGS distance |", "|" + "---|" * 10]
+             "reward, mean ctrl | reward, sampled | joints | T2A / RGS distance (common seeds) |", "|" + "---|" * 10]
     for env in ENVS:
         by = {m: [r for r in records if r["env"] == env and r["method"] == m] for m in METHODS}
-        rgs = np.mean([r["distance_m"] for r in by["random-search"]]) if by["random-search"] else None
         for method, label in METHODS.items():
             rs = by[method]
             if not rs:
                 continue
             ratio = "-"
-            if method == "transform2act" and rgs is not None:
-                t2a = np.mean([r["distance_m"] for r in rs])
+            common = {r["seed"] for r in rs} & {r["seed"] for r in by["random-search"]}
+            if method == "transform2act" and common:  # over the seeds both have (a partial run set differs)
+                t2a = np.mean([r["distance_m"] for r in rs if r["seed"] in common])
+                rgs = np.mean([r["distance_m"] for r in by["random-search"] if r["seed"] in common])
                 ratio = f"{t2a / rgs:.2f}x" if rgs > 0 else f"{t2a:.2f} m vs {rgs:.2f} m"
+                ratio += f" ({len(common)} seed{'s' if len(common) > 1 else ''})"
             lines.append(
                 f"| {env} | {label} | {len(rs)} | {int(np.mean([r['env_steps'] for r in rs])):,} | "
                 f"{_pm([r['distance_m'] for r in rs])} | {_pm([r['distance_sampled_m'] for r in rs])} | "
