@@ -2,7 +2,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from anima.humanoid import PRESETS, build_humanoid, load_preset, motion_to_qpos, qpos_to_qvel, retarget
+from anima.humanoid import (
+    PRESETS,
+    build_humanoid,
+    build_spec,
+    load_preset,
+    motion_to_qpos,
+    qpos_to_qvel,
+    retarget,
+    scale_segments,
+    segment_lengths,
+)
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -72,3 +82,47 @@ def test_qvel_finite_differences_integrate_back(walk):
     assert np.allclose(qvel[10], mid)
     # linear root velocity is the world-frame displacement rate
     assert np.allclose(qvel[10, :3], (qpos[11, :3] - qpos[9, :3]) * 15.0, atol=1e-9)
+
+
+def _capsule_length(model, body: str) -> float:
+    """The capsule axis length of ``body``'s geom as MuJoCo compiled it (2 x its half-length)."""
+    return 2.0 * float(model.geom_size[model.body(body).geomadr[0], 1])
+
+
+def test_scaled_segments_are_built_with_the_asked_lengths():
+    base = load_preset("cmu08")
+    asked = {"lfemur": 0.43, "ltibia": 0.36, "rhumerus": 0.25, "root": 0.6}  # root: a factor, not a length
+    lengths = segment_lengths(base)
+    factors = {n: (v if n == "root" else v / lengths[n]) for n, v in asked.items()}
+    scaled = scale_segments(base, factors)
+    model = build_humanoid(scaled).model
+    for name in ("lfemur", "ltibia", "rhumerus"):
+        assert _capsule_length(model, name) == pytest.approx(asked[name], abs=1e-9)
+        child = base.children(base.index(name))[0]  # the next body sits at the bone's end
+        assert np.linalg.norm(model.body(base.names[child]).pos) == pytest.approx(asked[name], abs=1e-9)
+    for name in ("rfemur", "rtibia", "lhumerus"):  # the other side is untouched
+        assert _capsule_length(model, name) == pytest.approx(lengths[name], abs=1e-9)
+    hips = [model.body(n).pos for n in ("lfemur", "rfemur")]
+    old = build_humanoid(base).model
+    assert np.allclose(hips, [0.6 * old.body(n).pos for n in ("lfemur", "rfemur")])
+    assert model.body("lowerback").pos == pytest.approx(old.body("lowerback").pos)  # the spine starts where it did
+    assert model.body("lfemur").mass < old.body("lfemur").mass * 1.2  # 0.43 vs 0.383 m: more, not 3x
+
+
+def test_scale_one_gives_exactly_the_old_model_and_one_factor_is_uniform_scaling():
+    base = load_preset("cmu08")
+    ones = scale_segments(base, {n: 1.0 for n in base.names})
+    assert build_spec(ones).to_xml() == build_spec(base).to_xml()
+    assert build_spec(scale_segments(base, {})).to_xml() == build_spec(base).to_xml()
+    uniform = scale_segments(base, {n: 0.9 for n in base.names})
+    reference = base.scaled(0.9)
+    assert np.array_equal(uniform.offsets, reference.offsets)
+    assert all(np.array_equal(a.bone_end, b.bone_end) for a, b in zip(uniform.joints, reference.joints, strict=True))
+
+
+def test_scale_segments_refuses_unknown_bodies_and_bad_factors():
+    base = load_preset("cmu08")
+    with pytest.raises(KeyError, match="lfemurr"):
+        scale_segments(base, {"lfemurr": 1.1})
+    with pytest.raises(ValueError, match="> 0"):
+        scale_segments(base, {"lfemur": 0.0})

@@ -8,7 +8,8 @@ the group's torque limit. Geoms collide with the ground only, unless ``self_coll
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -161,6 +162,32 @@ def build_spec(skeleton: Skeleton, cfg: HumanoidConfig = HumanoidConfig(), prefi
                 act.forcerange = [-group.torque_limit, group.torque_limit]
                 act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
     return spec
+
+
+def scale_segments(skeleton: Skeleton, scales: Mapping[str, float]) -> Skeleton:
+    """``skeleton`` with the segment of each body named in ``scales`` scaled by its factor: the body's bone
+    (``bone_end``, where its capsule ends) and the offsets of its children, so the body's geometry scales as
+    one piece and everything below it moves rigidly. Bodies not named keep their size; every factor 1 (or
+    an empty mapping) gives the same skeleton, all bodies by one factor ``Skeleton.scaled``. The builder
+    then builds the scaled body as any other: capsules (hence masses, at the same density and radius) follow
+    the bone lengths. A transform of the skeleton rather than a builder flag, so that everything that poses
+    the skeleton (IK, reference motions, the simulation's env) sees the same proportions."""
+    unknown = sorted(set(scales) - set(skeleton.names))
+    if unknown:
+        raise KeyError(f"scale_segments: no body {unknown} in skeleton {skeleton.name!r}")
+    if any(f <= 0 for f in scales.values()):
+        raise ValueError(f"scale_segments: factors must be > 0, got {dict(scales)}")
+    joints = []
+    for joint in skeleton.joints:
+        own = scales.get(joint.name, 1.0)
+        parent = scales.get(skeleton.joints[joint.parent].name, 1.0) if joint.parent >= 0 else 1.0
+        joints.append(replace(joint, offset=joint.offset * parent, bone_end=joint.bone_end * own))
+    return Skeleton(tuple(joints), name=skeleton.name)
+
+
+def segment_lengths(skeleton: Skeleton) -> dict[str, float]:
+    """Each body's bone length (m): the length of its ``bone_end``, the axis of its capsule."""
+    return {j.name: float(np.linalg.norm(j.bone_end)) for j in skeleton.joints}
 
 
 def build_humanoid(skeleton: Skeleton, cfg: HumanoidConfig = HumanoidConfig()) -> Humanoid:
