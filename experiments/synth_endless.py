@@ -1,14 +1,16 @@
 """Endless synthesis over several seeds: falls, foot sliding, residual force, and APD of 2 s segments across seeds.
 
-    nice -n 19 python3 experiments/synth_endless.py --seed 0 --minutes 2 [--retries R] [--out OUT]  # per seed
+    nice -n 19 python3 experiments/synth_endless.py --seed 0 --minutes 2 [--retries R] [--recovery mocap|reference]
+                                                    [--out OUT]  # per seed
     nice -n 19 python3 experiments/synth_endless.py --report --seeds 0 1 2 3 4 [--out OUT]
     nice -n 19 python3 experiments/synth_endless.py --kinematic --minutes 2   # kappa alone, same starts
 
 Each seed runs exactly what ``anima synthesize --seed S --minutes M --json`` runs (shipped mix kappa, shipped
-tracker, the shipped walk 02_01 from a seeded frame) and saves ``OUT/seed{S}.npz`` atomically
-(a finished seed is skipped when run again). ``--report`` prints every seed's summary, the totals and, per
-segment index k, the APD across seeds of the k-th simulated 2 s segment's joint angles (feature space,
-radians; the same ``segment_apd`` as the forecast tables), next to that of the generated references.
+tracker, the shipped walk 02_01 from a seeded frame, recovering from its windows after a fall) and saves
+``OUT/seed{S}.npz`` atomically (a finished seed is skipped when run again). ``--report`` prints every
+seed's summary, the totals and, per 2 s window index k, the APD across seeds of the k-th simulated 2 s
+window's joint angles (feature space, radians; the same ``segment_apd`` as the forecast tables), next to
+that of the generated references.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import torch
 from anima.atomic import atomic_path
 from anima.metrics.synthesis import segment_apd
 from anima.synthesize.checkpoints import Predictor, joint_angles, shipped_path
+from anima.synthesize.config import RECOVERIES
 from anima.synthesize.data import FPS, FUTURE
 from anima.synthesize.endless import clip_qpos, start_frames, summary, synthesize
 from anima.synthesize.features import qpos_features
@@ -32,7 +35,7 @@ from anima.synthesize.kinematic import kinematic_rollout
 from anima.track.runs import load_tracker
 
 
-def run_seed(out: Path, seed: int, minutes: float, tracker: str, retries: int) -> None:
+def run_seed(out: Path, seed: int, minutes: float, tracker: str, retries: int, recovery: str) -> None:
     path = out / f"seed{seed}.npz"
     if path.is_file():
         print(f"seed {seed}: done already ({path})")
@@ -42,7 +45,9 @@ def run_seed(out: Path, seed: int, minutes: float, tracker: str, retries: int) -
     predictor = Predictor.load(shipped_path("mix", "kappa"))
     segments = math.ceil(minutes * 60.0 * FPS / FUTURE)
     cpu = time.process_time()
-    result = synthesize(predictor, policy, cfg.env_config(), start_frames(clip_qpos(), seed), segments, seed, retries)
+    clip = clip_qpos()
+    result = synthesize(predictor, policy, cfg.env_config(), start_frames(clip, seed), segments, seed, retries,
+                        recover_from=clip if recovery == "mocap" else None)
     stats = {**summary(result), "cpu_seconds": time.process_time() - cpu}
     out.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -107,6 +112,8 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=2.0, help="simulated minutes per seed")
     parser.add_argument("--tracker", default="tracker")
     parser.add_argument("--retries", type=int, default=0, help="lookahead re-proposals per segment (0: plain loop)")
+    parser.add_argument("--recovery", choices=RECOVERIES, default="mocap", help="what follows a fall "
+                        "(anima synthesize --recovery; 'reference': the plain loop of the earlier rows)")
     parser.add_argument("--out", type=Path, default=Path("runs/synth/endless"), help="folder of the seeds' results")
     parser.add_argument("--report", action="store_true", help="summarize the saved seeds")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -117,7 +124,7 @@ def main() -> None:
     elif args.kinematic:
         kinematic_drift(args.seeds, args.minutes)
     elif args.seed is not None:
-        run_seed(args.out, args.seed, args.minutes, args.tracker, args.retries)
+        run_seed(args.out, args.seed, args.minutes, args.tracker, args.retries, args.recovery)
     else:
         parser.error("give --seed S or --report")
 

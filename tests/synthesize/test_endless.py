@@ -12,7 +12,16 @@ from anima.humanoid import HumanoidConfig, build_spec, load_preset
 from anima.synthesize import endless
 from anima.synthesize.checkpoints import Predictor, shipped_path
 from anima.synthesize.data import FUTURE, PAST
-from anima.synthesize.endless import Synthesis, foot_geoms, foot_tracks, start_frames, synthesize
+from anima.synthesize.endless import (
+    Synthesis,
+    clip_qpos,
+    floor_clearance,
+    foot_geoms,
+    foot_tracks,
+    start_frames,
+    synthesize,
+)
+from anima.synthesize.features import qpos_features, twist_heading, wrap_angle
 from anima.synthesize.physics import qpos_motion
 from anima.track.follow import FollowedMotion, follow_motion
 from tests.synthesize.test_features import _clip
@@ -133,10 +142,13 @@ def test_the_cli_prints_the_summary_and_writes_the_video(tmp_path, capsys):
     assert main(["--minutes", "0.03", "--seed", "2", "-o", str(out), "--json", "--width", "64", "--height", "48"]) == 0
     stats = json.loads(capsys.readouterr().out)
     assert set(stats) == {"sim_minutes", "segments", "falls", "foot_sliding_mm", "residual_force_n", "rejected"}
-    assert stats["segments"] == 1 and stats["sim_minutes"] == pytest.approx(2 / 60)
+    # by default a fall ends its proposal and the loop restarts from the walk with a new one
+    assert stats["segments"] == 1 + stats["falls"] and stats["sim_minutes"] == pytest.approx(2 / 60)
     assert out.stat().st_size > 1000
+    assert main(["--minutes", "0.03", "--seed", "2", "--recovery", "reference", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["segments"] == 1  # reset onto the reference: one 2 s proposal
     assert main([str(shipped_path("cross", "kappa")), "--minutes", "0.03", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["segments"] == 1
+    assert json.loads(capsys.readouterr().out)["sim_minutes"] == pytest.approx(2 / 60)
     assert main([str(shipped_path("cross", "erd")), "--minutes", "0.03"]) == 1
     assert "kappa" in capsys.readouterr().err
 
@@ -146,7 +158,7 @@ def test_lookahead_throws_away_proposals_the_tracker_falls_on(models, start, mon
     predictor, policy, env_cfg = models
     tries = []
 
-    def fake_follow(policy, env_cfg, motion, initial_state=None):
+    def fake_follow(policy, env_cfg, motion, initial_state=None, stop_at_fall=False):
         q = np.concatenate([motion.root_pos, motion.root_quat, motion.angles], axis=1)
         tries.append(q)
         resets = [10] if len(tries) <= 2 else []
@@ -161,3 +173,86 @@ def test_lookahead_throws_away_proposals_the_tracker_falls_on(models, start, mon
     tries.clear()
     result = synthesize(predictor, policy, env_cfg, start, segments=1, seed=0, retries=1)
     assert len(tries) == 2 and result.rejected == 1 and result.fall_frames == [10]  # the last try is kept
+
+
+@pytest.fixture(scope="module")
+def walk() -> np.ndarray:
+    """The shipped walk 02_01 (real mocap), the CLI's start and recovery clip."""
+    return clip_qpos()
+
+
+def _lying(q: np.ndarray) -> np.ndarray:
+    """``q`` knocked over: on its side (root turned 90 deg about x), root 10 cm up, so it is in the floor."""
+    from anima.motion.rotations import quat_mul
+
+    out = q.copy()
+    out[2] = 0.1
+    out[3:7] = quat_mul(np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]), q[3:7])
+    return out
+
+
+def test_a_fall_restarts_upright_from_real_mocap_where_the_humanoid_fell(models, walk, monkeypatch):
+    """A fake tracker follows 20 frames of every proposal, then falls over: after each fall the humanoid
+    stands again on a real frame of the walk (not kappa's reference), at the fallen root's place and
+    heading, clear of the floor, with the walk's velocity, kappa's next past is the walk's 31 frames there,
+    and the loop goes on to the end."""
+    predictor, policy, env_cfg = models
+    sunk = walk.copy()
+    sunk[:, 2] -= 0.15  # every recovery window in the floor: it must be lifted
+    starts, pasts = [], []
+    original = endless.next_segment
+
+    def recording(predictor, past_qpos, generator=None):
+        pasts.append(np.array(past_qpos))
+        return original(predictor, past_qpos, generator)
+
+    def falling_follow(policy, env_cfg, motion, initial_state=None, stop_at_fall=False):
+        assert stop_at_fall
+        q = np.concatenate([motion.root_pos, motion.root_quat, motion.angles], axis=1)[:20]
+        starts.append(initial_state)
+        q[-1] = _lying(q[-1])
+        return FollowedMotion(q, np.zeros((20, 1, 3)), np.zeros((20, 1, 3)), q, [20], 1.0, np.zeros(q.shape[1] - 1))
+
+    monkeypatch.setattr(endless, "next_segment", recording)
+    monkeypatch.setattr(endless, "follow_motion", falling_follow)
+    result = synthesize(predictor, policy, env_cfg, start_frames(walk, 3), SEGMENTS, seed=0, recover_from=sunk)
+    assert len(result.sim_qpos) == 1 + SEGMENTS * FUTURE == len(result.ref_qpos)
+    assert result.fall_frames == list(range(20, 1 + SEGMENTS * FUTURE, 20))
+    assert result.segment_starts == [0, *result.fall_frames[:-1]]  # the last fall is on the last frame
+    model = endless._floor_model()
+    features = qpos_features(walk, 30)
+    for k, frame in enumerate(result.fall_frames):
+        state, fallen = result.sim_qpos[frame], result.sim_qpos[frame - 1]
+        match = np.flatnonzero(np.abs(walk[:, 7:] - state[7:]).max(axis=1) < 1e-9)
+        assert len(match) == 1, "the state after a fall is not a frame of the recovery clip"
+        m = int(match[0])
+        np.testing.assert_allclose(state[:2], fallen[:2], atol=1e-9)
+        assert wrap_angle(twist_heading(state[3:7]) - twist_heading(fallen[3:7])) == pytest.approx(0.0, abs=1e-9)
+        assert floor_clearance(model, state) == pytest.approx(0.0, abs=1e-6)  # lifted just clear of the floor
+        assert floor_clearance(model, sunk[m]) < -0.05 and state[2] > 0.8  # upright where it lay at 0.1 m
+        np.testing.assert_array_equal(result.ref_qpos[frame], state)
+        if k + 1 == len(result.fall_frames):  # on the last frame: nothing follows
+            break
+        # tilt, velocities, yaw rate and hinges of the past are the walk's there (only the height is lifted)
+        np.testing.assert_allclose(qpos_features(pasts[k + 1], 30)[:, 1:], features[m - PAST : m, 1:], atol=1e-5)
+        np.testing.assert_array_equal(pasts[k + 1][-1], state)
+        np.testing.assert_array_equal(starts[k + 1][0], state)
+        assert np.abs(starts[k + 1][1]).max() > 0.1  # it goes on with the walk's velocity, not from rest
+
+
+def test_the_shipped_tracker_recovers_where_resetting_onto_the_reference_cascades(models, walk):
+    """Seed 10 falls within 6 s with the shipped tracker: with recovery every fall is followed by a standing,
+    floor-clear state that the simulation goes on from; reset onto kappa's reference, it falls again (on this
+    machine: 1 fall at 4.6 s with recovery, 3 in the last 1.5 s without)."""
+    start = start_frames(walk, 10)
+    recovered = synthesize(*models, start, SEGMENTS, seed=10, recover_from=walk)
+    plain = synthesize(*models, start, SEGMENTS, seed=10)
+    assert recovered.falls >= 1 and plain.falls > recovered.falls
+    model = endless._floor_model()
+    for frame in recovered.fall_frames:
+        state = recovered.sim_qpos[frame]
+        assert floor_clearance(model, state) >= -1e-9 and state[2] > 0.8
+        if frame + 1 < len(recovered.sim_qpos):  # the next frame is simulated from it: a small step away
+            assert 0 < np.abs(recovered.sim_qpos[frame + 1, :3] - state[:3]).max() < 0.1
+    for k, begin in enumerate(recovered.segment_starts[1:], 1):  # (the first starts on its grounded reference)
+        np.testing.assert_array_equal(recovered.segments[k].sim_qpos[0], recovered.sim_qpos[begin])

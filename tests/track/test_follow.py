@@ -69,6 +69,27 @@ def test_a_stop_rule_is_a_fall_at_the_step_it_fires(tracker_and_walk):
         np.testing.assert_allclose(followed.sim_qpos[frame], followed.ref_qpos[frame], atol=1e-9)
 
 
+def test_stop_at_fall_ends_the_result_before_the_first_fall(tracker_and_walk):
+    env_cfg, policy, walk = tracker_and_walk
+    steps = {"n": 0}
+
+    def at_step_25(obs, policy) -> bool:
+        steps["n"] += 1
+        return steps["n"] == 25
+
+    stopped = follow_motion(policy, env_cfg, walk, stop_when=at_step_25, stop_at_fall=True)
+    steps["n"] = 0
+    going_on = follow_motion(policy, env_cfg, walk, stop_when=at_step_25)
+    assert going_on.resets == [25] and going_on.num_frames == walk.num_frames
+    assert stopped.resets == [25] == [stopped.num_frames]  # frames 0..24, all simulated; 25 is the fall's
+    np.testing.assert_array_equal(stopped.sim_qpos, going_on.sim_qpos[:25])
+    np.testing.assert_array_equal(stopped.ref_qpos, going_on.ref_qpos[:25])
+    assert stopped.residual_force_n > 0.0
+    steps["n"] = -1000  # it never fires: the whole motion, as without stop_at_fall
+    whole = follow_motion(policy, env_cfg, walk, stop_when=at_step_25, stop_at_fall=True)
+    assert whole.resets == [] and whole.num_frames == walk.num_frames
+
+
 def test_zeroed_residual_angles_change_the_motion(tracker_and_walk):
     env_cfg, policy, walk = tracker_and_walk
     short = walk.slice(0, 20)

@@ -135,9 +135,10 @@ def _synthesize(args: argparse.Namespace) -> int:
     env_cfg = track_cfg.env_config()
     if env_cfg.humanoid != HUMANOID:
         raise ConfigError(f"{tracker}: the tracker drives {env_cfg.humanoid}, kappa's segments are {HUMANOID}")
-    start = start_frames(clip_qpos(cfg.start), cfg.seed)
+    clip = clip_qpos(cfg.start)
     segments = math.ceil(cfg.minutes * 60.0 * FPS / FUTURE)
-    result = synthesize(predictor, policy, env_cfg, start, segments, cfg.seed, cfg.retries)
+    result = synthesize(predictor, policy, env_cfg, start_frames(clip, cfg.seed), segments, cfg.seed, cfg.retries,
+                        recover_from=clip if cfg.recovery == "mocap" else None)
     stats = summary(result)
     if args.out:
         render_synthesis(result, args.out, f"seed {cfg.seed}", args.camera, cfg.width, cfg.height, args.shadows)

@@ -9,6 +9,8 @@ from anima.errors import ConfigError
 from anima.synthesize.data import FUTURE, PROTOCOLS
 from anima.synthesize.models import MODELS
 
+RECOVERIES = ("mocap", "reference")  # what endless synthesis does after a fall (anima.synthesize.endless)
+
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
@@ -64,6 +66,9 @@ class SynthesisConfig:
                               "fine-tuned tracker, else the universal tracker)")
     retries: int = option(0, "look ahead: re-propose a segment the tracker falls on up to this many times "
                              "(0: the plain dual loop)")
+    recovery: str = option("mocap", "after a fall: 'mocap' restarts from a window of the start clip placed where "
+                                    "the humanoid fell; 'reference' resets it onto kappa's reference (the "
+                                    "thesis's loop, whose falls cascade)")
     width: int = option(480, "video width (px)")
     height: int = option(360, "video height (px)")
 
@@ -74,6 +79,8 @@ class SynthesisConfig:
             raise ConfigError("minutes must be positive")
         if self.retries < 0:
             raise ConfigError("retries must be >= 0")
+        if self.recovery not in RECOVERIES:
+            raise ConfigError(f"unknown recovery {self.recovery!r}; valid: {', '.join(RECOVERIES)}")
         if self.width < 16 or self.height < 16:
             raise ConfigError("width and height must be >= 16 px")
 

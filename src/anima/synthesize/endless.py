@@ -4,11 +4,21 @@ Each segment: kappa samples the next ``FUTURE`` frames (2 s) from the last ``PAS
 *simulated* motion (:func:`anima.synthesize.kinematic.next_segment`), and the tracker follows the reference
 ``[current simulated frame, 60 generated frames]`` starting from the current simulated state, position and
 velocity (``initial_state``), so the motion is physically continuous across segment seams. The first
-segment starts on the start clip's frame (its reference velocity). A fall (or a blown-up simulation) resets
-the humanoid onto the reference at that frame (:func:`anima.track.follow.follow_motion`) and counts in
-``falls``; the loop goes on from there. The humanoid's history then restarts too: kappa's next past holds
-the reference up to the reset and the simulation after it (a fallen body's frames followed by a jump back
-onto the reference would be a motion no training clip has; docs/results/synthesize.md measures the rule).
+segment starts on the start clip's frame (its reference velocity).
+
+A fall (or a blown-up simulation) counts in ``falls`` and is recovered from in one of two ways:
+
+- ``recover_from`` given (the default of ``anima synthesize``, :class:`Recovery`): the segment ends at the
+  fall, and the loop restarts from a window of *real mocap* (``PAST + 1`` frames of the start clip at a
+  seeded random frame), turned and moved so that its last frame stands where the fallen humanoid's root is
+  and faces its heading, and lifted so no geom of it is under the floor. The humanoid goes on from that
+  last frame with the mocap's velocity, and kappa's next past is the window: a past of its training
+  distribution, from a standing state the tracker was trained to start from. Without it the falls cascade
+  (docs/results/synthesize.md): kappa's reference at the fall is often a pose no human holds, and a past of
+  a fallen body makes kappa propose more of them.
+- ``recover_from=None`` (``--recovery reference``, the thesis's plain loop): the humanoid is reset onto
+  kappa's reference at that frame (:func:`anima.track.follow.follow_motion`) and the segment goes on; kappa's
+  next past holds the reference up to the reset and the simulation after it.
 
 With ``retries > 0`` the loop looks ahead: a proposal the tracker falls on is simulated and thrown away,
 and kappa proposes again from the same state, up to ``retries`` times (the last try is kept whatever
@@ -19,17 +29,19 @@ test-time stand-in for the thesis's tracker fine-tuned on generated segments, no
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import mujoco
 import numpy as np
 import torch
 
-from anima.humanoid import HumanoidConfig, build_spec, load_preset
+from anima.humanoid import HumanoidConfig, build_spec, load_preset, qpos_to_qvel
 from anima.metrics.synthesis import foot_sliding_mm
 from anima.rl import GaussianMLPPolicy
 from anima.sim.imitation import FOOT_PATTERN, ImitationConfig
 from anima.synthesize.checkpoints import Predictor
 from anima.synthesize.data import FPS, FUTURE, HUMANOID, PAST
+from anima.synthesize.features import turned_to, twist_heading
 from anima.synthesize.kinematic import next_segment
 from anima.synthesize.physics import qpos_motion
 from anima.track.follow import FollowedMotion, follow_motion
@@ -41,8 +53,9 @@ class Synthesis:
 
     sim_qpos: np.ndarray  # [T, nq], T = 1 + segments * FUTURE (frame 0: the start state)
     ref_qpos: np.ndarray  # [T, nq] the generated reference
-    segments: list[FollowedMotion] = field(default_factory=list)  # segment k covers frames 60k .. 60(k+1)
-    fall_frames: list[int] = field(default_factory=list)  # frames at which a fall reset the humanoid
+    segments: list[FollowedMotion] = field(default_factory=list)  # the followed proposals, in order
+    segment_starts: list[int] = field(default_factory=list)  # segment k's frame 0 is frame segment_starts[k]
+    fall_frames: list[int] = field(default_factory=list)  # frames at which a fall's reset or recovery put it
     rejected: int = 0  # proposals simulated and thrown away because the tracker fell on them (retries)
 
     @property
@@ -55,8 +68,9 @@ class Synthesis:
 
     @property
     def residual_force_n(self) -> float:
-        """Mean residual force of the segments (each a mean over its 60 steps), N."""
-        return float(np.mean([s.residual_force_n for s in self.segments]))
+        """Mean residual force of the segments (each a mean over its steps, weighted by its frames), N."""
+        return float(np.average([s.residual_force_n for s in self.segments],
+                                weights=[s.num_frames for s in self.segments]))
 
     def continuous(self) -> np.ndarray:
         """``[T - 1]`` bool: whether the step into each frame was simulated (False into a fall's reset)."""
@@ -66,39 +80,91 @@ class Synthesis:
 
 
 def synthesize(predictor: Predictor, policy: GaussianMLPPolicy, env_cfg: ImitationConfig, start_qpos: np.ndarray,
-               segments: int, seed: int = 0, retries: int = 0) -> Synthesis:
-    """``segments`` chained 2 s segments after ``start_qpos [PAST + 1, 7 + D]`` (a clip's first frames),
-    each re-proposed up to ``retries`` times while the tracker falls on it (module docstring).
+               segments: int, seed: int = 0, retries: int = 0,
+               recover_from: np.ndarray | None = None) -> Synthesis:
+    """``1 + segments * FUTURE`` frames of motion after ``start_qpos [PAST + 1, 7 + D]`` (a clip's frames),
+    each proposal re-proposed up to ``retries`` times while the tracker falls on it; after a fall the loop
+    restarts from a window of the clip ``recover_from [T, 7 + D]`` (``None``: reset onto the reference;
+    module docstring).
 
-    kappa's latents come from a generator seeded with ``seed``; the tracker acts with its mean action, so a
-    seed fixes the whole run.
+    kappa's latents come from a generator seeded with ``seed``, the recovery windows from another one; the
+    tracker acts with its mean action, so a seed fixes the whole run.
     """
     start_qpos = np.asarray(start_qpos, dtype=np.float64)
     if start_qpos.shape[0] != PAST + 1:
         raise ValueError(f"start_qpos must hold {PAST + 1} frames, got {start_qpos.shape[0]}")
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
+    recovery = None if recover_from is None else Recovery(recover_from, seed)
+    frames = 1 + segments * FUTURE
     generator = torch.Generator().manual_seed(seed)
-    history = start_qpos  # the past kappa conditions on: the start clip, then what the humanoid lived (_lived)
+    history = start_qpos  # the past kappa conditions on: the start clip, then what the humanoid lived
     sim, ref = [start_qpos[-1:]], [start_qpos[-1:]]
     out = Synthesis(np.zeros(0), np.zeros(0))
     state = None  # (qpos, qvel) to go on from; None: the first segment starts on its reference
-    for k in range(segments):
+    length = 1  # frames so far
+    while length < frames:
         for attempt in range(retries + 1):
             _, generated = next_segment(predictor, history[-(PAST + 1) :], generator)
             reference = np.concatenate([history[-1:], generated])
-            followed = follow_motion(policy, env_cfg, qpos_motion(reference, f"segment {k}"), initial_state=state)
+            followed = follow_motion(policy, env_cfg, qpos_motion(reference, f"segment {len(out.segments)}"),
+                                     initial_state=state, stop_at_fall=recovery is not None)
             if not followed.resets or attempt == retries:
                 break
             out.rejected += 1
         out.segments.append(followed)
-        out.fall_frames += [k * FUTURE + r for r in followed.resets]
+        out.segment_starts.append(length - 1)
+        out.fall_frames += [length - 1 + r for r in followed.resets]
         sim.append(followed.sim_qpos[1:])
         ref.append(followed.ref_qpos[1:])
-        history = np.concatenate([history, _lived(followed)])[-(PAST + 1) :]
-        state = (followed.sim_qpos[-1], followed.final_qvel)
-    out.sim_qpos, out.ref_qpos = np.concatenate(sim), np.concatenate(ref)
+        length += followed.num_frames - 1
+        if recovery is not None and followed.resets:  # it fell into the frame after these: restart there
+            window, qvel = recovery.window(followed.sim_qpos[-1])
+            sim.append(window[-1:])
+            ref.append(window[-1:])
+            length += 1
+            history, state = window, (window[-1], qvel)
+        else:
+            history = np.concatenate([history, _lived(followed)])[-(PAST + 1) :]
+            state = (followed.sim_qpos[-1], followed.final_qvel)
+    out.sim_qpos, out.ref_qpos = np.concatenate(sim)[:frames], np.concatenate(ref)[:frames]
+    out.fall_frames = [f for f in out.fall_frames if f < frames]
     return out
+
+
+class Recovery:
+    """Where the loop restarts after a fall: ``PAST + 1``-frame windows of a real clip ``qpos [T, 7 + D]``
+    (30 Hz), drawn with a generator seeded with ``seed``, each turned and moved onto the fallen humanoid's
+    root position and heading and lifted clear of the floor."""
+
+    def __init__(self, qpos: np.ndarray, seed: int):
+        self.qpos = np.asarray(qpos, dtype=np.float64)
+        if len(self.qpos) < PAST + 1:
+            raise ValueError(f"a recovery clip needs at least {PAST + 1} frames at 30 Hz, got {len(self.qpos)}")
+        self.rng = np.random.default_rng([seed, 1])  # apart from the start frame's generator (start_frames)
+        self.model = _floor_model()
+
+    def window(self, fallen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(window ``[PAST + 1, nq]``, the velocity ``[nv]`` at its last frame) placed at ``fallen [nq]``."""
+        first = int(self.rng.integers(0, len(self.qpos) - PAST))
+        window = turned_to(self.qpos[first : first + PAST + 1], fallen[:2], float(twist_heading(fallen[3:7])))
+        window[:, 2] += max(0.0, -floor_clearance(self.model, window[-1]))
+        return window, qpos_to_qvel(self.model, window[-2:], FPS)[-1]
+
+
+@lru_cache(maxsize=1)
+def _floor_model() -> mujoco.MjModel:
+    """The humanoid on its floor, without actuators (kinematics and floor distances only)."""
+    return build_spec(load_preset(HUMANOID), HumanoidConfig(actuators=False)).compile()
+
+
+def floor_clearance(model: mujoco.MjModel, qpos: np.ndarray) -> float:
+    """Signed distance (m) from the floor to the lowest geom of the humanoid at ``qpos`` (negative: inside)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    return min(mujoco.mj_geomDistance(model, data, g, floor, 10.0, None) for g in range(model.ngeom) if g != floor)
 
 
 def _lived(followed: FollowedMotion) -> np.ndarray:
@@ -121,7 +187,7 @@ def foot_tracks(qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per frame of a cmu08 qpos sequence ``[T, nq]``: the foot geoms' centers ``[T, F, 3]`` and the height
     of each capsule's lowest surface point ``[T, F]`` (center height minus the axis half-extent minus the
     radius) above the floor (z = 0)."""
-    model = build_spec(load_preset(HUMANOID), HumanoidConfig(actuators=False)).compile()
+    model = _floor_model()
     data = mujoco.MjData(model)
     feet = foot_geoms(model)
     radius, half = model.geom_size[feet, 0], model.geom_size[feet, 1]
@@ -184,7 +250,7 @@ def render_synthesis(result: Synthesis, out: str, label: str, camera: str = "tra
             data.qpos[:nq], data.qpos[nq:] = result.sim_qpos[t], result.ref_qpos[t]
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
-            segment = min(t // FUTURE + 1, len(result.segments))
+            segment = int(np.searchsorted(result.segment_starts, t, side="right"))
             yield caption(renderer.render(data), f"{label}  segment {segment}/{len(result.segments)}  "
                                                  f"falls {falls[t]}  {t / FPS:.1f} s")
 

@@ -116,3 +116,13 @@ def features_to_qpos(features: np.ndarray, start_pos: np.ndarray, start_heading:
     tilt = np.concatenate([features[:, TILT], np.zeros((len(features), 1))], axis=1)
     quat = quat_mul(_yaw_quat(theta_after), rotvec_to_quat(tilt))
     return np.concatenate([xy, features[:, HEIGHT : HEIGHT + 1], quat, features[:, NUM_ROOT:]], axis=1)
+
+
+def turned_to(qpos: np.ndarray, xy: np.ndarray, heading: float) -> np.ndarray:
+    """A qpos sequence ``[T, 7 + D]`` turned about world Z and moved so that its last frame's root stands at
+    ``xy [2]`` with heading ``heading`` (rad); heights, tilts and hinges are kept, so its features are too."""
+    qpos = np.array(qpos, dtype=np.float64)
+    turn = heading - float(twist_heading(qpos[-1, 3:7]))
+    qpos[:, :2] = _rotate_z(np.float64(turn), qpos[:, :2] - qpos[-1, :2]) + np.asarray(xy, dtype=np.float64)[:2]
+    qpos[:, 3:7] = quat_mul(_yaw_quat(np.full(len(qpos), turn)), qpos[:, 3:7])
+    return qpos

@@ -53,7 +53,7 @@ def _reference_frame(env: ImitationEnv, frame: int) -> Episode:
 
 def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: Motion, residual: bool = True,
                   angle_residuals: bool = True, initial_state: tuple[np.ndarray, np.ndarray] | None = None,
-                  stop_when: StopRule | None = None) -> FollowedMotion:
+                  stop_when: StopRule | None = None, stop_at_fall: bool = False) -> FollowedMotion:
     """Track ``motion`` (on ``env_cfg.humanoid``'s skeleton) from its first to its last frame, resetting to
     the reference at every fall.
 
@@ -61,7 +61,9 @@ def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: M
     residual target angles (PD straight to the reference). ``initial_state`` (qpos, qvel) starts the humanoid
     there instead of on the reference's first frame (to chain motions: pass the previous result's
     ``sim_qpos[-1]`` and ``final_qvel``). ``stop_when(observation, policy)`` returning True counts as a
-    fall: the humanoid is reset onto the reference there (a fail-safe)."""
+    fall: the humanoid is reset onto the reference there (a fail-safe). ``stop_at_fall`` ends the result at
+    the first fall instead: it holds the simulated frames before it and ``resets == [num_frames]``, the frame a
+    reset would have put the humanoid back at (for a caller that recovers its own way)."""
     if motion.num_frames < 2:
         raise ValueError(f"{motion.name}: a motion to follow needs at least 2 frames, got {motion.num_frames}")
     if abs(motion.fps - env_cfg.policy_hz) > 1e-6:
@@ -82,7 +84,9 @@ def follow_motion(policy: GaussianMLPPolicy, env_cfg: ImitationConfig, motion: M
             start += kept
             if start <= last:
                 resets.append(start)
-        if start == last:  # it fell on the last step: that frame is the reset state, the reference
+                if stop_at_fall:
+                    break
+        if start == last and not (stop_at_fall and resets):  # it fell on the last step: the reset state there
             parts.append((_reference_frame(env, last), 1))
     finally:
         env.close()
