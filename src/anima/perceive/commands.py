@@ -117,12 +117,14 @@ def _eval_tracked(args: argparse.Namespace, kinpose, takes: list) -> int:
 
     tracker = load_tracked(args.tracker, residual=args.residual, angle_residuals=args.angle_residuals,
                            smoothing_s=args.smoothing, refiner=_refiner(args),
-                           evidence_smoothing_s=_refine_smoothing(args))
+                           evidence_smoothing_s=_refine_smoothing(args), body=args.body,
+                           body_limit=args.body_limit)
     progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     res = evaluate_tracked(kinpose.model, tracker, takes, models.cameras(), args.input, kinpose.sole_offset_m,
                            progress)
     out = {"dataset": args.dataset, "model": args.model, "input": args.input, "split": args.split,
-           "tracker": args.tracker, "refiner": args.refiner if args.refine else None, **res}
+           "tracker": args.tracker, "refiner": args.refiner if args.refine else None, "body": args.body,
+           "body_limit": args.body_limit, **res}
     if args.json:
         print(json.dumps(out))
         return 0
@@ -159,6 +161,10 @@ def _check_refine(args: argparse.Namespace) -> None:
                                     or args.refine_smoothing is not None):
         raise ConfigError("--refine and its options need --model tracked (the refinement works on the IK pose of "
                           "the tracked pipeline)")
+    if args.model != "tracked" and args.body != "cmu08":
+        raise ConfigError("--body needs --model tracked (the humanoid of the tracked pipeline)")
+    if args.body_limit < 1.0:
+        raise ConfigError(f"--body-limit must be >= 1, got {args.body_limit}")
     if args.refine_iterations is not None and args.refine_iterations < 1:
         raise ConfigError(f"--refine-iterations must be >= 1, got {args.refine_iterations}")
 
@@ -219,11 +225,14 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
     """The tracked part of ``perceive run``: follow, write the video (and poses), and the metrics."""
     from anima.perceive.refine import evidence_of
     from anima.perceive.run import resample, tracked_video_frames, write_poses
-    from anima.perceive.tracked import load_tracked, sequence_rows, track
+    from anima.perceive.tracked import fit_body, load_tracked, sequence_rows, smoothed_estimate, track
     from anima.render import write_video
 
     tracker = load_tracked(args.tracker, smoothing_s=args.smoothing, refiner=_refiner(args),
-                           evidence_smoothing_s=_refine_smoothing(args))
+                           evidence_smoothing_s=_refine_smoothing(args), body=args.body,
+                           body_limit=args.body_limit)
+    # fitted here (track would fit it too) so that the video shows the humanoid that was simulated
+    tracker = fit_body(tracker, smoothed_estimate(joints, data.fps, tracker.fps, tracker.smoothing_s)[0])
     seq = track(tracker, joints, data.fps, name=Path(args.keypoints).stem,
                 evidence=evidence_of(data.keypoints, data.confidence, data.camera, data.fps, tracker.fps))
     if args.out_npz:
@@ -240,7 +249,7 @@ def _run_tracked(args: argparse.Namespace, data, joints, sole_m: float) -> dict:
 
 
 def _add_tracked_flags(parser: argparse.ArgumentParser) -> None:
-    from anima.perceive.config import REFINE_SMOOTHING_S, TRACKED_SMOOTHING_S
+    from anima.perceive.config import BODIES, BODY_LIMIT, REFINE_SMOOTHING_S, TRACKED_SMOOTHING_S
 
     parser.add_argument("--tracker", default="tracker",
                         help="--model tracked: the tracker (shipped name, run, checkpoint)")
@@ -256,6 +265,12 @@ def _add_tracked_flags(parser: argparse.ArgumentParser) -> None:
                              f"(default {REFINE_SMOOTHING_S}: picked on the validation carve)")
     parser.add_argument("--refine-iterations", type=int, default=None,
                         help="--refine: iterations (default: the number it was trained with)")
+    parser.add_argument("--body", choices=BODIES, default="cmu08",
+                        help="--model tracked: the humanoid: cmu08 as the tracker was trained, or fitted to each "
+                             "sequence's estimated bone lengths, by one factor (uniform) or per segment")
+    parser.add_argument("--body-limit", type=float, default=BODY_LIMIT,
+                        help="--body uniform|segments: every factor lies in [1/limit, limit] (default: picked on "
+                             "the validation carve)")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

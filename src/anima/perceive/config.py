@@ -11,6 +11,10 @@ DATASETS = ("humaneva",)
 MODELS = ("kinematic", "tracked")
 """``kinematic``: KinPose; ``tracked``: KinPose followed by the universal tracker (:mod:`anima.perceive.tracked`)."""
 INPUTS = ("clean", "noisy")
+BODIES = ("cmu08", "uniform", "segments")
+"""``--body``: the tracked humanoid as trained, or fitted to the estimate (:mod:`anima.perceive.body`)."""
+BODY_LIMIT = 2.0
+"""``--body-limit``: a fitted body's segment factors lie in ``[1 / limit, limit]`` (docs/results/perceive.md)."""
 TRACKED_SMOOTHING_S = 0.067
 """``--model tracked``'s smoothing of the estimate (s), picked on the validation carve (docs/results/perceive.md)."""
 REFINE_SMOOTHING_S = 0.067

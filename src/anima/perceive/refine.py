@@ -124,6 +124,15 @@ class RefinementUnit(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(3 * NUM_JOINTS + d + NUM_JOINTS, hidden), nn.Tanh(),
                                  nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, d + 3)).double()
 
+    def on_skeleton(self, skeleton: Skeleton) -> RefinementUnit:
+        """The same unit (its MLP shared, not copied) with the forward kinematics of ``skeleton``: the same
+        humanoid with other segment lengths (:func:`anima.humanoid.scale_segments`), same DoFs."""
+        if skeleton.num_dofs != self.fk.skeleton.num_dofs:
+            raise ValueError(f"on_skeleton: {skeleton.num_dofs} DoFs, the unit has {self.fk.skeleton.num_dofs}")
+        unit = RefinementUnit(skeleton, self.hidden, self.iterations)
+        unit.mlp = self.mlp
+        return unit.train(self.training)
+
     def step(self, z_root: torch.Tensor, angles: torch.Tensor, confidence: torch.Tensor) -> torch.Tensor:
         """``delta q`` ``[B, D + 3]`` (angles, then the root position in the root frame)."""
         features = torch.cat([GRADIENT_SCALE * z_root.flatten(1), angles, confidence], dim=1)

@@ -24,10 +24,13 @@ towards its keypoints before grounding; the tracker then follows the refined mot
 at a time (causal); the look-ahead stays the smoothing's and the tracker's. Two more rows: ``refined`` (the
 refined pose, kinematic, not simulated) and ``refined_bones`` (the same with the estimate's bone lengths).
 
-**Bone lengths**: the humanoid has ``cmu08``'s proportions, not the subject's, which costs MPJPE on its own
-(the ``reference`` row of the evaluation measures how much). :func:`with_bone_lengths` gives the humanoid's
-bone directions the estimate's own bone lengths (per bone, the median over the sequence of KinPose's), a
-sequence-level (offline) post-processing reported as its own row.
+**Bone lengths**: by default the humanoid has ``cmu08``'s proportions, not the subject's, which costs MPJPE on
+its own (the ``reference`` row of the evaluation measures how much). ``body`` (``--body uniform|segments``)
+fits the humanoid to each sequence's estimate instead (:mod:`anima.perceive.body`, :func:`fit_body`): the IK,
+the refinement's forward kinematics, the simulated humanoid and its foot points all use the fitted body, and
+the tracker (trained on ``cmu08``) follows it; its observations are body-relative.
+:func:`with_bone_lengths` gives the humanoid's bone directions the estimate's own bone lengths (per bone, the
+median over the sequence of KinPose's), a sequence-level (offline) post-processing reported as its own row.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import mujoco
 import numpy as np
 
 from anima.motion.rotations import quat_to_matrix
+from anima.perceive.config import BODY_LIMIT
 from anima.perceive.humaneva import PARENTS
 from anima.perceive.ik import HumanEvaIK, pose_to_motion, set_bone_lengths
 from anima.perceive.run import resample
@@ -74,6 +78,9 @@ class Tracker:
     smoothing_s: float = 0.0
     refiner: object | None = None  # anima.perceive.refine.RefinementUnit: --refine
     evidence_smoothing_s: float = 0.0  # the keypoints' smoothing before the refinement (refine.smooth_evidence)
+    body: str = "cmu08"  # anima.perceive.body.BODIES: the humanoid as trained, or fitted per sequence
+    body_limit: float = BODY_LIMIT  # the fitted body's factors lie in [1 / limit, limit] (anima.perceive.body)
+    fitted: bool = False  # fit_body has made this tracker's humanoid for one sequence
 
     @property
     def fps(self) -> float:
@@ -81,12 +88,17 @@ class Tracker:
 
 
 def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: bool = True,
-                 smoothing_s: float = 0.0, refiner: object | None = None, evidence_smoothing_s: float = 0.0
-                 ) -> Tracker:
+                 smoothing_s: float = 0.0, refiner: object | None = None, evidence_smoothing_s: float = 0.0,
+                 body: str = "cmu08", body_limit: float = BODY_LIMIT) -> Tracker:
     """The tracker ``run`` (a shipped name, run folder or checkpoint) on its ``cmu08`` humanoid.
     ``residual=False``: no residual forces; ``angle_residuals=False``: PD straight to the reference;
     ``smoothing_s``: the estimate's smoothing (:func:`smooth`); ``refiner``: a refinement unit (module
-    docstring) and ``evidence_smoothing_s`` the smoothing of the keypoints it reads."""
+    docstring) and ``evidence_smoothing_s`` the smoothing of the keypoints it reads; ``body``: the humanoid
+    (:data:`anima.perceive.body.BODIES`, :func:`fit_body`) and ``body_limit`` its factors' limit."""
+    from anima.perceive.body import BODIES
+
+    if body not in BODIES:
+        raise ValueError(f"unknown body {body!r}; bodies: {BODIES}")
     for name, sigma in (("smoothing_s", smoothing_s), ("evidence_smoothing_s", evidence_smoothing_s)):
         if not 0.0 <= sigma <= MAX_SMOOTHING_S:
             raise ValueError(f"{name} must lie in [0, {MAX_SMOOTHING_S}] s, got {sigma}")
@@ -98,7 +110,25 @@ def load_tracked(run: str = TRACKER, residual: bool = True, angle_residuals: boo
     skeleton = load_preset(env_cfg.humanoid)
     model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
     return Tracker(env_cfg, policy, HumanEvaIK(skeleton), model, residual, angle_residuals, smoothing_s, refiner,
-                   evidence_smoothing_s)
+                   evidence_smoothing_s, body, body_limit)
+
+
+def fit_body(tracker: Tracker, estimate: np.ndarray) -> Tracker:
+    """The tracker with its humanoid fitted (``tracker.body``, :func:`anima.perceive.body.fitted_skeleton`) to
+    the world joints ``estimate [T, 15, 3]`` of one sequence: the IK, the foot model, the refinement's forward
+    kinematics and the simulation's humanoid (the env builds the humanoid of the motion's own skeleton,
+    ``humanoid: auto``). Unchanged for ``cmu08`` or a tracker already fitted."""
+    if tracker.body == "cmu08" or tracker.fitted:
+        return tracker
+    from anima.humanoid import AUTO, HumanoidConfig, build_humanoid, load_preset
+    from anima.perceive.body import fitted_skeleton
+    from anima.perceive.ik import HUMANOID
+
+    skeleton = fitted_skeleton(load_preset(HUMANOID), estimate, tracker.body, tracker.body_limit)
+    refiner = None if tracker.refiner is None else tracker.refiner.on_skeleton(skeleton)
+    model = build_humanoid(skeleton, HumanoidConfig(actuators=False)).model
+    return dataclasses.replace(tracker, env_cfg=dataclasses.replace(tracker.env_cfg, humanoid=AUTO),
+                               ik=HumanEvaIK(skeleton), model=model, refiner=refiner, fitted=True)
 
 
 @dataclasses.dataclass
@@ -162,7 +192,8 @@ def reference_pose(ik: HumanEvaIK, joints: np.ndarray, fps: float, rate: float, 
 
 
 def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimate", evidence=None) -> TrackedSequence:
-    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring); with a refiner,
+    """Follow the world joints ``[T, 15, 3]`` at ``fps`` with the tracker (module docstring; its humanoid fitted
+    to them first, :func:`fit_body`); with a refiner,
     ``evidence`` (:func:`anima.perceive.refine.evidence_of` at the tracker's rate) is the keypoints it reads.
     A sequence of a single frame at the tracker's rate has no step to simulate: the humanoid stands on the
     reference."""
@@ -171,8 +202,9 @@ def track(tracker: Tracker, joints: np.ndarray, fps: float, name: str = "estimat
     from anima.track.follow import follow_motion
 
     start = time.process_time()
-    kinematic, smoothed, (root_pos, root_rot, angles) = reference_pose(tracker.ik, joints, fps, tracker.fps,
-                                                                       tracker.smoothing_s)
+    kinematic, smoothed = smoothed_estimate(joints, fps, tracker.fps, tracker.smoothing_s)
+    tracker = fit_body(tracker, kinematic)
+    root_pos, root_rot, angles = tracker.ik.solve(smoothed)
     motion = pose_to_motion(tracker.ik.skeleton, tracker.fps, root_pos, root_rot, angles, name=name)
     ik_s = time.process_time() - start
     unrefined, refine_s = None, 0.0
