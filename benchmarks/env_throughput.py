@@ -5,21 +5,22 @@ Usage: ``python benchmarks/env_throughput.py [--envs 32] [--steps 100] [--rounds
 
 Each round first runs the env: ``--envs`` worlds batched in one process (as each rollout worker does in
 training, 1 thread), ``--steps`` policy steps with small random actions, finished worlds reset as the
-rollout runner does, and records every world's state and inputs before every step. Then the raw bound
-replays exactly those states: ``--envs`` separate ``MjData`` of the env's own model (contact sensors
-included), stepped round-robin with the same substeps on the same thread; only the ``mj_step`` calls are
-timed (the state copies that set up each call are not). Rounds alternate env and raw so that load from
-other processes hits both alike; the medians are printed. The last line is ``ratio: R`` = env rate / raw
-bound (1.0 = the env costs nothing beyond physics). A second ratio compares against ``mujoco.batch`` stepping
-the same states with no env around it (the backend's own floor).
+rollout runner does (``reset_many`` of the worlds that finished; ``reset_one`` each for an env without
+it), and records every world's state and inputs before every step. Then the raw bound replays exactly
+those states: ``--envs`` separate ``MjData`` of the env's own model (contact sensors included), stepped
+round-robin with the same substeps on the same thread; only the ``mj_step`` calls are timed (the state
+copies that set up each call are not). Rounds alternate env and raw so that load from other processes hits
+both alike; the medians are printed. The last line is ``ratio: R`` = env rate / raw bound (1.0 = the env
+costs nothing beyond physics). A second ratio compares against ``mujoco.batch`` stepping the same states
+with no env around it (the backend's own floor).
 
 The line before it is the env's own cost: the time per batched step outside the physics call (the
 physics call timed inside the env round), the number that speed work on observations, rewards and resets
-moves, with the part of it spent in resets (``reset_one``, one world at a time as the rollout runner
-calls it) and the resets per step. ``--clock cpu`` times with this process's CPU time instead of wall
-time: on a machine shared with other jobs, the share of a core each round gets changes from second to
-second, and the CPU time of the process does not count the time it waited (cache and memory contention
-still count).
+moves, with the part of it spent in resets (as the rollout runner makes them: one ``reset_many`` call
+for the worlds that finished a step) and the resets per step. ``--clock cpu`` times with this process's
+CPU time instead of wall time: on a machine shared with other jobs, the share of a core each round gets
+changes from second to second, and the CPU time of the process does not count the time it waited (cache
+and memory contention still count).
 """
 
 from __future__ import annotations
@@ -37,11 +38,22 @@ from anima.sim.physics import BatchPhysics
 Clock = Callable[[], float]
 CLOCKS: dict[str, Clock] = {"wall": time.perf_counter, "cpu": time.process_time}
 
+def reset_finished(env: ImitationVecEnv, done: np.ndarray) -> None:
+    """The resets of the worlds ``done`` as the rollout runner makes them (``EnvRunner._reset_finished``):
+    one ``reset_many`` call, or one ``reset_one`` each for an env without it (older code, for comparisons)."""
+    if hasattr(env, "reset_many"):
+        if len(done):
+            env.reset_many(done)
+    else:
+        for i in done:
+            env.reset_one(i)
+
+
 def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
               clock: Clock = time.perf_counter) -> tuple[float, dict[str, np.ndarray]]:
     """Env policy steps/s over ``steps`` batched steps, and the recorded pre-step states [steps, N, ...].
     ``env_round.outside_physics`` holds the time per batched step spent outside the physics call,
-    ``env_round.resets`` the part of it spent in ``reset_one`` and ``env_round.reset_count`` the resets."""
+    ``env_round.resets`` the part of it spent in resets and ``env_round.reset_count`` the resets."""
     phys = env.physics
     record = {name: [] for name in ("qpos", "qvel", "ctrl", "qfrc_applied")}
     actions = (0.05 * rng.standard_normal((steps, env.num_envs, *env.action_space.shape))).astype(np.float32)
@@ -64,9 +76,9 @@ def env_round(env: ImitationVecEnv, steps: int, rng: np.random.Generator,
         for name in ("ctrl", "qfrc_applied"):  # the inputs this step applied
             record[name].append(getattr(phys, name).copy())
         t2 = clock()
-        for i in np.flatnonzero(term | trunc):
-            env.reset_one(i)
-            count += 1
+        done = np.flatnonzero(term | trunc)
+        reset_finished(env, done)
+        count += len(done)
         t3 = clock()
         elapsed += (t1 - t0) + (t3 - t2)
         in_resets += t3 - t2

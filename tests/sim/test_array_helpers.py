@@ -94,3 +94,11 @@ def test_reversed_components_and_dehead_on_both_kinds():
     swing = frames.dehead(quats)
     assert np.allclose(swing[:, 3], 0.0, atol=1e-12) and np.all(swing[:, 0] >= 0)  # no twist left, w >= 0
     assert np.allclose(frames.dehead(torch.tensor(quats)).numpy(), swing, atol=1e-12)
+
+
+def test_lookup_takes_the_rows_at_an_index_of_any_shape(values):
+    index = np.array([[2, 0], [4, 4]])
+    assert np.array_equal(frames.lookup(values, index), values[index]) and frames.lookup(values, index).shape == (
+        2, 2, 4, 3)
+    assert np.array_equal(frames.lookup(values, np.array([1])), values[1:2])
+    assert np.array_equal(frames.lookup(torch.tensor(values), torch.tensor(index)).numpy(), values[index])

@@ -6,6 +6,7 @@ import pytest
 from anima.sim import frames
 from anima.sim.rewards import (
     RewardConfig,
+    WeightedMean,
     combine,
     end_effector_reward,
     pose_reward,
@@ -99,3 +100,10 @@ def test_combine_normalizes_by_the_weights_in_use():
     explicit = term_weights(RewardConfig(), "explicit")
     assert explicit["residual"] == 0.1 and explicit["contact_point"] == 0.1 and implicit["residual"] == 0.05
     assert residual_scale(RewardConfig(), "explicit") == 20.0 and residual_scale(RewardConfig(), "implicit") == 1.0
+
+
+def test_partial_sums_are_the_weighted_sums_of_the_leading_terms():
+    mean = WeightedMean(["a", "b", "c"], {"a": 0.5, "b": 0.0, "c": 0.25})  # b has no weight: left out
+    terms = {"a": np.array([1.0, 2.0]), "b": np.array([9.0, 9.0]), "c": np.array([4.0, 0.0])}
+    assert mean.partial_sums(terms).tolist() == [[0.5, 1.0], [1.5, 1.0]]
+    assert mean(terms).tolist() == [2.0, 4 / 3]  # the last row over the weights in use, 0.75

@@ -300,3 +300,33 @@ def test_explicit_forces_are_world_wrenches_at_the_center_of_mass_of_the_moving_
     world_point = pos + frames.rotate(quat, point * 0.2)
     assert np.allclose(phys.xfrc_applied[0, root, :3], world_force)
     assert np.allclose(phys.xfrc_applied[0, root, 3:], np.cross(world_point - com, world_force))
+
+
+def test_reset_many_is_reset_one_for_each_world_in_one_computation():
+    """The rollout runner's batched resets: the same random starts (each world's own generator), states
+    and observations, bit for bit, as a reset_one per world; and each world gets its own start."""
+    one, many = ImitationVecEnv(ImitationConfig(), 4), ImitationVecEnv(ImitationConfig(), 4)
+    worlds = np.array([0, 2, 3])
+    expected = np.array([one.reset_one(int(i)) for i in worlds])
+    obs = many.reset_many(worlds)
+    assert obs.dtype == np.float32 and np.array_equal(obs, expected)
+    for name in ("t", "clip", "segment", "episode_start"):
+        assert np.array_equal(getattr(many, name), getattr(one, name)), name
+    assert np.array_equal(many.physics.qpos, one.physics.qpos) and np.array_equal(many.physics.xpos, one.physics.xpos)
+    assert len(set(many.t[worlds].tolist())) == 3  # three different random starts, three observations
+    assert not np.array_equal(obs[0], obs[1])
+    assert many.reset_many(np.array([], dtype=np.int64)).shape == (0, *many.observation_space.shape)
+
+
+@pytest.mark.parametrize("w_vel", [0.0, 0.2])
+def test_the_imitation_mean_is_over_the_tracking_terms_whatever_their_order(w_vel):
+    """With no joint velocity term the imitation terms lead the reward's and the imitation mean is read off
+    its partial sums; with one (second in the imitation order, sixth in the reward's) it is summed apart."""
+    from anima.sim.rewards import IMITATION_TERMS, RewardConfig, combine
+
+    env = ImitationVecEnv(ImitationConfig(reward=RewardConfig(w_vel=w_vel)), 2)
+    _, reward, _, _, info = env.step_batch(np.zeros((2, *env.action_space.shape), np.float32))
+    terms = {name: info[f"reward/{name}"] for name in IMITATION_TERMS if f"reward/{name}" in info}
+    assert ("vel" in terms) == (w_vel > 0)
+    assert np.allclose(info["reward/imitation"], combine(terms, env.weights), rtol=1e-15)
+    assert not np.allclose(info["reward/imitation"], reward)  # the reward has the residual term too

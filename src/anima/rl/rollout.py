@@ -196,7 +196,9 @@ class BatchedEnvFn:
     A batched env has ``num_envs``, ``observation_space`` / ``action_space`` (of one env),
     ``reset_one(i, seed) -> obs_i`` and ``step_batch(actions[N]) -> (obs[N], rewards[N], terminated[N],
     truncated[N], infos)`` where ``infos`` maps keys to arrays ``[N]``. It never resets itself; the runner
-    calls ``reset_one`` for finished envs (after keeping a truncated env's final observation).
+    calls ``reset_one`` for finished envs (after keeping a truncated env's final observation), or, when the
+    env has it, ``reset_many(ids) -> obs[len(ids)]`` once for all the envs that finished a step (the same
+    resets as ``reset_one(i, None)`` for each, computed together).
     """
 
     factory: Callable[[int], Any]
@@ -295,6 +297,18 @@ class EnvRunner:
         self._clear(i)
         return self.env.reset_one(i, seed)
 
+    def _reset_finished(self, done: np.ndarray, obs: Any) -> None:
+        """Reset the envs ``done`` (their episodes were recorded) and write their first observations into
+        ``obs``: with one call when the env has ``reset_many(ids)`` (its observations [len(ids), ...]
+        computed together), else one ``reset_one`` each."""
+        if hasattr(self.env, "reset_many") and len(done):
+            for i in done:
+                self._clear(i)
+            obs[done] = self.env.reset_many(done)
+        else:
+            for i in done:
+                obs[i] = self._reset(i, None)
+
     def _reset_all(self, iteration: int) -> None:
         self._new_stats()
         first = [self._reset(i, _seed_int(self.seed, iteration, self.worker_id, i)) for i in range(self.num_envs)]
@@ -342,12 +356,13 @@ class EnvRunner:
                 np.isfinite(r) & np.isfinite(np.asarray(nxt)).reshape(n, -1).all(axis=1))
             rew[t], term[t], trunc[t] = self._account(r, np.asarray(te, bool), np.asarray(tr, bool), unstable,
                                                       finite, info)
-            for i in np.flatnonzero(term[t] | trunc[t]):
+            done = np.flatnonzero(term[t] | trunc[t])
+            for i in done:
                 if trunc[t, i] and not term[t, i]:
                     final_obs.append(nxt[i].copy() if isinstance(nxt, np.ndarray) else nxt[i])
                     final_index.append((t, i))
                 episodes.append(self._finish(i))
-                nxt[i] = self._reset(i, None)
+            self._reset_finished(done, nxt)
             self.obs = nxt
         if structured:
             obs, acts, last, fin = obs_t, act_t, list(self.obs), final_obs

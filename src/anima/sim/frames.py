@@ -61,6 +61,14 @@ def gather(x: Any, index: Any, axis: int) -> Any:
     return namespace(x).take(x, index, axis=axis)
 
 
+def lookup(table: Any, index: Any) -> Any:
+    """``table[index]``: the rows of ``table`` at an integer array ``index`` of any shape (``take`` on numpy,
+    several times faster than its fancy indexing on the env's small arrays)."""
+    if type(table) is np.ndarray:
+        return table.take(index, axis=0)
+    return table[index]
+
+
 def cast(x: Any, dtype: Any) -> Any:
     """``xp.astype(x, dtype)`` (a new array)."""
     if type(x) is np.ndarray:

@@ -260,6 +260,11 @@ class ImitationVecEnv:
         self.weights = term_weights(cfg.reward, cfg.rfc)
         self._reward_mean = WeightedMean(REWARD_TERMS, self.weights)
         self._imitation_mean = WeightedMean(IMITATION_TERMS, self.weights)
+        # with the default weights (no joint velocity term) the imitation terms are the reward's first terms,
+        # so the imitation mean is a partial sum of the reward's (no second sum over the terms)
+        imitation = self._imitation_mean.names
+        leading = bool(imitation) and self._reward_mean.names[:len(imitation)] == imitation
+        self._imitation_row = len(imitation) - 1 if leading else None
         self.k_residual = residual_scale(cfg.reward, cfg.rfc)
         self.explicit_ids = self._explicit_bodies(names)
         self.num_residual = {"none": 0, "implicit": 6, "explicit": 6 * len(self.explicit_ids)}[cfg.rfc]
@@ -369,30 +374,34 @@ class ImitationVecEnv:
 
     def horizon(self) -> Any:
         """Last reference frame each env's episode may reach."""
-        cyclic = self.ref.clip_cyclic[self.clip]
+        cyclic = frames.lookup(self.ref.clip_cyclic, self.clip)
         return self.xp.where(cyclic, self.episode_start + self.cfg.episode_steps,
-                             self.ref.clip_frames[self.clip] - 1)
+                             frames.lookup(self.ref.clip_frames, self.clip) - 1)
 
     def _draw_start(self, rng: np.random.Generator) -> tuple[int, int]:
         """(segment, start frame) of a random start: a segment by weight, then a frame in it uniformly."""
-        p = self.segment_weights / self.segment_weights.sum()
-        segment = int(rng.choice(len(p), p=p)) if len(p) > 1 else 0
+        weights = self.segment_weights
+        segment = int(rng.choice(len(weights), p=weights / weights.sum())) if len(weights) > 1 else 0
         return segment, int(rng.integers(self.segment_first[segment], self.segment_last[segment] + 1))
+
+    def _choose_start(self, i: int, start_frame: int | None = None, clip: int | None = None) -> tuple[int, int]:
+        """(segment, start frame) of world ``i``'s next episode: ``start_frame`` of ``clip`` when given, else a
+        random start from the world's generator."""
+        if clip is not None or start_frame is not None:
+            c = int(clip or 0)
+            last = max(int(self.ref.clip_frames[c]) - 2, 0)
+            start = int(np.clip(start_frame or 0, 0, last))
+            return int(np.flatnonzero((self.segment_clip == c) & (self.segment_first <= start))[-1]), start
+        if self.cfg.random_start:
+            return self._draw_start(self.rngs[i])
+        return 0, 0
 
     def reset_one(self, i: int, seed: int | None = None, start_frame: int | None = None,
                   clip: int | None = None) -> Any:
         """Start world ``i`` at ``start_frame`` of ``clip`` when given, else at a random start."""
         if seed is not None:
             self.rngs[i] = np.random.default_rng(seed)
-        if clip is not None or start_frame is not None:
-            c = int(clip or 0)
-            last = max(int(self.ref.clip_frames[c]) - 2, 0)
-            start = int(np.clip(start_frame or 0, 0, last))
-            segment = int(np.flatnonzero((self.segment_clip == c) & (self.segment_first <= start))[-1])
-        elif self.cfg.random_start:
-            segment, start = self._draw_start(self.rngs[i])
-        else:
-            segment, start = 0, 0
+        segment, start = self._choose_start(i, start_frame, clip)
         self.clip[i], self.segment[i] = int(self.segment_clip[segment]), segment
         self.episode_start[i] = self.t[i] = start
         world = slice(i, i + 1)  # rows of one world as views, not gathered copies
@@ -401,11 +410,25 @@ class ImitationVecEnv:
         self._residual[i] = 0.0
         return self._observation(world)[0]
 
+    def reset_many(self, ids: np.ndarray) -> Any:
+        """``reset_one(i)`` for every world of ``ids`` (sorted, unique: each draws its random start from its
+        own generator, as there), with one state write and one observation computation for all of them;
+        returns their observations [len(ids), obs_dim]. The rollout runner resets the worlds that finished
+        a step this way: a reset costs about one observation of one world, whatever the number of worlds."""
+        ids = np.asarray(ids, dtype=np.int64)
+        starts = np.array([self._choose_start(i) for i in ids], dtype=np.int64).reshape(-1, 2)
+        self.segment[ids], self.episode_start[ids] = starts[:, 0], starts[:, 1]
+        self.clip[ids], self.t[ids] = self.segment_clip[starts[:, 0]], starts[:, 1]
+        qpos, qvel = self._start_state(self.t[ids], self.clip[ids])
+        self.physics.set_state(ids, qpos, qvel)
+        self._residual[ids] = 0.0
+        return self._observation(ids)
+
     def _start_state(self, start: Any, clip: Any) -> tuple[Any, Any]:
         """(qpos, qvel) [n, ...] of the reference at frames ``start`` of clips ``clip``, root offset added."""
         f, shift = self.ref.index(start, clip)
-        qpos = self.ref.qpos[f]
-        return self.xp.concat([qpos[:, :3] + shift, qpos[:, 3:]], axis=1), self.ref.qvel[f]
+        qpos = frames.lookup(self.ref.qpos, f)
+        return self.xp.concat([qpos[:, :3] + shift, qpos[:, 3:]], axis=1), frames.lookup(self.ref.qvel, f)
 
     def reset_done(self, done: Any, seed: int | None = None) -> Any:
         """The device path's resets: every world where ``done`` [N] (a bool tensor) starts anew, with no
@@ -451,7 +474,7 @@ class ImitationVecEnv:
         actions = xp.reshape(xp.asarray(actions, dtype=self.dtype, device=self.t.device), (self.num_envs, -1))
         f, shift = ref.index(self.t + 1, self.clip)  # the reference frame this step moves to
         target = actions[:, : self.num_hinges]
-        self._target = target + ref.qpos[f, 7:] if cfg.residual_action else target
+        self._target = target + frames.lookup(ref.qpos, f)[:, 7:] if cfg.residual_action else target
         self._residual = actions[:, self.num_hinges:]
         if not cfg.stable_pd:
             phys.ctrl[:] = self._target
@@ -467,9 +490,9 @@ class ImitationVecEnv:
             reward, info = self._reward(sim, f, shift)
             obs = self._observation(slice(None), sim)
             fallen = self._fallen(f) if cfg.contact_termination else xp.zeros_like(unstable)
-        sunk = phys.qpos[:, 2] < self._sink_height[self.clip]
+        sunk = phys.qpos[:, 2] < frames.lookup(self._sink_height, self.clip)
         at_horizon = self.t >= self.horizon()
-        clip_end = at_horizon & ~ref.clip_cyclic[self.clip]
+        clip_end = at_horizon & ~frames.lookup(ref.clip_cyclic, self.clip)
         terminated = unstable | fallen | (info["joint_error"] > cfg.max_joint_error) | sunk | clip_end
         truncated = ~terminated & at_horizon
         obs, reward = frames.zero_rows(obs, unstable), frames.zero_rows(reward, unstable)
@@ -502,7 +525,8 @@ class ImitationVecEnv:
         frames) holds that bone clear of it."""
         f = self.ref.index(self.t, self.clip)[0] if f is None else f
         touching = self.physics.sensordata > 0  # one 'found' count per body of fall_joints
-        clear = frames.gather(self.ref.bone_low[f], self.fall_joints, axis=1) > self.cfg.contact_allowance
+        low = frames.gather(frames.lookup(self.ref.bone_low, f), self.fall_joints, axis=1)
+        clear = low > self.cfg.contact_allowance
         return self.xp.any(touching & clear, axis=1)
 
     # -- features ---------------------------------------------------------------------------------------
@@ -516,16 +540,17 @@ class ImitationVecEnv:
             return self._tracking_observation(rows, sim)
         ref, xp = self.ref, self.xp
         f_next, shift = ref.index(self.t[rows] + 1, self.clip[rows])
-        rq = ref.qpos[f_next]
-        dheading = ref.heading[f_next] - sim.heading
+        rq, rv, heading, tilt, lin_vel = (frames.lookup(table, f_next) for table in (
+            ref.qpos, ref.qvel, ref.heading, ref.root_tilt, ref.root_lin_vel))
+        dheading = heading - sim.heading
         parts = [
             *sim.features(),
-            rq[:, 7:] - sim.qpos[:, 7:], rq[:, 2:3], ref.root_tilt[f_next],
+            rq[:, 7:] - sim.qpos[:, 7:], rq[:, 2:3], tilt,
             frames.turn(rq[:, :3] + shift - sim.qpos[:, :3], sim.cos, sim.sin),
-            ref.root_lin_vel[f_next], ref.qvel[f_next, 3:6], xp.sin(dheading)[:, None], xp.cos(dheading)[:, None],
+            lin_vel, rv[:, 3:6], xp.sin(dheading)[:, None], xp.cos(dheading)[:, None],
         ]
         if self.cfg.phase_obs:
-            parts.append(self._phase[f_next])
+            parts.append(frames.lookup(self._phase, f_next))
         return self._float32(parts)
 
     def _float32(self, parts: list[Any]) -> Any:
@@ -557,15 +582,17 @@ class ImitationVecEnv:
         ref, k, phys = self.ref, self.cfg.reward, self.physics
         qpos, qvel = sim.qpos, sim.qvel
         pos, quat = phys.xpos[:, self.bodies], phys.xquat[:, self.bodies]
-        rq, rv = ref.qpos[f], ref.qvel[f]
+        # the reference rows of every world (take: faster than fancy indexing on these small arrays)
+        rq, rv, ref_local, ref_ee, ref_tilt, ref_lin_vel, ref_pos = (frames.lookup(table, f) for table in (
+            ref.qpos, ref.qvel, ref.local_quat, ref.ee_local, ref.root_tilt, ref.root_lin_vel, ref.body_pos))
         local = frames.local_quats(quat, self.parent_index)
         ee = frames.turn(frames.gather(pos, self.ee_index, axis=1) - pos[:, :1], sim.cos[:, None], sim.sin[:, None])
         terms = {
-            "pose": pose_reward(frames.angle_between(local, ref.local_quat[f]), self.body_pose_weight, k.k_pose),
-            "ee": end_effector_reward(ee - ref.ee_local[f], k.k_ee),
-            "root_pose": root_pose_reward(qpos[:, 2] - rq[:, 2], frames.angle_between(sim.tilt, ref.root_tilt[f]),
+            "pose": pose_reward(frames.angle_between(local, ref_local), self.body_pose_weight, k.k_pose),
+            "ee": end_effector_reward(ee - ref_ee, k.k_ee),
+            "root_pose": root_pose_reward(qpos[:, 2] - rq[:, 2], frames.angle_between(sim.tilt, ref_tilt),
                                           k.k_root_height, k.k_root_quat),
-            "root_vel": root_velocity_reward(sim.lin_vel - ref.root_lin_vel[f], qvel[:, 3:6] - rv[:, 3:6],
+            "root_vel": root_velocity_reward(sim.lin_vel - ref_lin_vel, qvel[:, 3:6] - rv[:, 3:6],
                                              k.k_root_lin, k.k_root_ang),
             "root_pos": root_position_reward(qpos[:, :3] - (rq[:, :3] + shift), k.k_root_pos),
         }
@@ -578,10 +605,15 @@ class ImitationVecEnv:
             terms["residual"] = residual_reward(per_body[..., 3:].reshape(self.num_envs, -1), self.k_residual)
             terms["contact_point"] = residual_reward(per_body[..., :3].reshape(self.num_envs, -1),
                                                      k.k_contact_point)
-        reward = self._reward_mean(terms)
+        if self._imitation_row is None:
+            reward, imitation = self._reward_mean(terms), self._imitation_mean(terms)
+        else:
+            sums = self._reward_mean.partial_sums(terms)
+            reward = sums[-1] / self._reward_mean.total
+            imitation = sums[self._imitation_row] / self._imitation_mean.total
         info = {f"reward/{name}": value for name, value in terms.items()}
-        info["reward/imitation"] = self._imitation_mean(terms)
-        info["joint_error"] = frames.total(norm(pos - (ref.body_pos[f] + shift[:, None])), axis=-1) / pos.shape[1]
+        info["reward/imitation"] = imitation
+        info["joint_error"] = frames.total(norm(pos - (ref_pos + shift[:, None])), axis=-1) / pos.shape[1]
         info.update(self._residual_magnitudes())
         return reward, info
 

@@ -93,8 +93,8 @@ class Reference:
         t, clip = xp.asarray(t, device=where), xp.asarray(clip, device=where)
         if clip.shape != t.shape:  # the env's calls have them of one shape: broadcast_to costs as much as the rest
             clip = xp.broadcast_to(clip, t.shape)
-        start, length = self.clip_start[clip], self.clip_frames[clip]
-        cyclic = self.clip_cyclic[clip]
+        start, length, cyclic = (frames.lookup(table, clip) for table in (self.clip_start, self.clip_frames,
+                                                                          self.clip_cyclic))
         if xp is np and not cyclic.any():  # numpy skips the offsets (a device path never branches on data)
             return start + np.minimum(t, length - 1), np.zeros((*t.shape, 3))
         period = xp.maximum(length - 1, 1)  # a one-frame clip's displacement below is 0

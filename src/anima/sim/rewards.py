@@ -113,12 +113,18 @@ class WeightedMean:
     def __call__(self, terms: dict[str, Any]) -> Any:
         if not self.names:
             return np.zeros(np.shape(next(iter(terms.values()), 0.0)))
+        return self.partial_sums(terms)[-1] / self.total
+
+    def partial_sums(self, terms: dict[str, Any]) -> Any:
+        """The weighted sums [T, ...] of the first 1, 2, ..., T of the terms (names with positive weight, in
+        order); the last row over the total weight is the mean. A mean over a leading part of these terms
+        is another row of it (the env's imitation mean: the reward's first terms)."""
         stacked = stack([terms[name] for name in self.names])
         key = (stacked.dtype, stacked.device, stacked.ndim)
         if key not in self._scales:
             column = namespace(stacked).asarray(self.weights, dtype=stacked.dtype, device=stacked.device)
             self._scales[key] = column.reshape(-1, *(1,) * (stacked.ndim - 1))
-        return cumulative_total(stacked * self._scales[key], axis=0)[-1] / self.total
+        return cumulative_total(stacked * self._scales[key], axis=0)
 
 
 def combine(terms: dict[str, np.ndarray], weights: dict[str, float]) -> np.ndarray:
