@@ -8,7 +8,7 @@ the tables of docs/results/perceive.md (part 4).
 Every evaluation is one ``anima perceive eval --dataset humaneva --model tracked --refine --body B --split S
 --input noisy|clean --json`` (the shipped KinPose, refinement unit and tracker; single-threaded, niced) written
 to ``OUT/<split>_<input>_<body>[_limitL].json`` (an existing file is kept; ``--body-limit L`` for the fitted
-bodies, the file named by it unless it is the default). ``--val``: every body of
+bodies, in the file name). ``--val``: every body of
 :data:`anima.perceive.config.BODIES` on the validation carve; ``--test``: ``--body`` (the one validation
 picked) and ``cmu08`` (the row it replaces, re-run on this machine) on the test split.
 """
@@ -29,7 +29,7 @@ ROWS = (("tracked", "humanoid (simulated)"), ("tracked_bones", "... with the est
 
 
 def _name(body: str, limit: float) -> str:
-    return body if body == "cmu08" or limit == BODY_LIMIT else f"{body}_limit{limit:g}"
+    return body if body == "cmu08" else f"{body}_limit{limit:g}"
 
 
 def evaluate(out: Path, split: str, bodies: tuple[str, ...], limit: float, variants: tuple[str, ...]) -> None:

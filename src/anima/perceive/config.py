@@ -13,8 +13,9 @@ MODELS = ("kinematic", "tracked")
 INPUTS = ("clean", "noisy")
 BODIES = ("cmu08", "uniform", "segments")
 """``--body``: the tracked humanoid as trained, or fitted to the estimate (:mod:`anima.perceive.body`)."""
-BODY_LIMIT = 2.0
-"""``--body-limit``: a fitted body's segment factors lie in ``[1 / limit, limit]`` (docs/results/perceive.md)."""
+BODY_LIMIT = 1.25
+"""``--body-limit``: a fitted body's segment factors lie in ``[1 / limit, limit]``; picked on the validation
+carve (the lowest tracked MPJPE, noisy input, of 1.25 and 2: docs/results/perceive.md, part 4)."""
 TRACKED_SMOOTHING_S = 0.067
 """``--model tracked``'s smoothing of the estimate (s), picked on the validation carve (docs/results/perceive.md)."""
 REFINE_SMOOTHING_S = 0.067
