@@ -3,6 +3,7 @@ simulated points against the reference the tracker followed (the refined IK pose
 (the root's placement) and the root-relative pose, and against the ground truth the same way.
 
     OMP_NUM_THREADS=1 nice -n 19 python3 experiments/perceive_body_check.py cmu08 segments [--input noisy]
+        [--body-limit L]
 
 Prints one line per body, Walk + Jog + Box, mm, averaged over frames.
 """
@@ -27,7 +28,7 @@ def main() -> int:
     import torch
 
     from anima.perceive import models
-    from anima.perceive.config import BODIES, REFINE_SMOOTHING_S, TRACKED_SMOOTHING_S
+    from anima.perceive.config import BODIES, BODY_LIMIT, REFINE_SMOOTHING_S, TRACKED_SMOOTHING_S
     from anima.perceive.evaluate import input_keypoints
     from anima.perceive.humaneva import FPS, NUM_CAMERAS, TABLE_ACTIONS, load_humaneva
     from anima.perceive.lifter import estimate_world
@@ -39,6 +40,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bodies", nargs="+", choices=BODIES)
     parser.add_argument("--input", choices=("clean", "noisy"), default="noisy")
+    parser.add_argument("--body-limit", type=float, default=BODY_LIMIT)
     args = parser.parse_args()
     torch.set_num_threads(1)
     kinpose, cameras = models.kinpose(), models.cameras()
@@ -47,7 +49,7 @@ def main() -> int:
           "| reference vs truth: MPJPE / pelvis / root-relative | resets |\n|---|---|---|---|---|")
     for body in args.bodies:
         tracker = load_tracked(smoothing_s=TRACKED_SMOOTHING_S, refiner=models.refiner(),
-                               evidence_smoothing_s=REFINE_SMOOTHING_S, body=body)
+                               evidence_smoothing_s=REFINE_SMOOTHING_S, body=body, body_limit=args.body_limit)
         rows, weights, resets = [], [], 0
         for take in takes:
             for c in range(NUM_CAMERAS):
