@@ -11,7 +11,7 @@ from anima.glamr.geometry import global_to_ego
 from anima.glamr.optimize import _ego_angle_form as angle_form
 from anima.glamr.optimize import energy, initial_cameras, optimize, stack_problems
 from anima.glamr.pipeline import _problem, root_frame_joints
-from anima.motion.rotations import quat_to_matrix
+from anima.motion.rotations import quat_to_matrix, rotvec_to_quat
 
 
 def _truth(seq):
@@ -58,7 +58,7 @@ def test_optimization_fits_keypoints_from_perturbed_cameras(clean_sequence):
     _, _, ego, local = _truth(s)
     prob = _problem(s, local, ego)
     trans0 = s["cam_trans"][None] + np.array([0.3, -0.2, 0.5], dtype=np.float32)  # a wrong camera position
-    cfg = OptimConfig(iters_all=0)  # stage 1 as configured: cameras only
+    cfg = OptimConfig(iters_cam=300, iters_all=0)  # stage 1 alone: cameras only
     traj = angle_form(ego)
     rot6 = _true_rot6(s)
     _, before = energy(cfg, prob, traj, rot6, torch.tensor(trans0))
@@ -134,3 +134,26 @@ def test_regularizer_frees_only_the_world_gauge_at_frame_zero(clean_sequence):
 
     assert reg_with("dxy", 1.0) == 0.0 and reg_with("dphi", 0.5) == 0.0
     assert reg_with("tilt", 0.1) > 0.0 and reg_with("z", 0.1) > 0.0
+
+
+def test_optimization_does_not_depend_on_where_the_world_origin_is(sequence):
+    # the same problem with the world shifted 30 m (the trajectory's first xy and the cameras with it) must give
+    # the same trajectory: with world extrinsics as variables a camera rotation swung the camera about the
+    # far-away origin, so the far problem converged differently (and slower) than the near one
+    s = sequence
+    _, _, ego, local = _truth(s)
+    rot = np.asarray(quat_to_matrix(rotvec_to_quat(np.array([0.0, 0.05, 0.0]))) @ s["cam_rot"], dtype=np.float32)
+    trans = s["cam_trans"] + np.array([0.2, -0.1, 0.3], dtype=np.float32)  # start from wrong cameras
+    shift = np.array([30.0, 0.0, 0.0], dtype=np.float32)
+    far = ego.clone()
+    far[:, 0, :2] += torch.tensor(shift[:2])
+    far_trans = trans - np.einsum("tij,j->ti", rot, shift)
+    cfg = OptimConfig(iters_cam=40, iters_all=40, w_reg=1.0)
+    near_out, _ = optimize(cfg, _problem(s, local, ego), rot[None], trans[None])
+    far_out, _ = optimize(cfg, _problem(s, local, far), rot[None], far_trans[None])
+    steps = [0, 1, 2, 9, 10]  # xy steps, height, heading change (the tilt has ~zero gradient: round-off moves it)
+    # frames 1..: the old parameterization differed by 0.020 here, this one by 0.0045 (float32 round-off that
+    # Adam's normalized steps amplify)
+    torch.testing.assert_close(far_out[:, 1:, steps], near_out[:, 1:, steps], atol=1e-2, rtol=0.0)
+    gauge = [0, 1, 9, 10]  # the first frame's xy and heading stay where they were
+    torch.testing.assert_close(far_out[:, 0, gauge], far[:, 0, gauge], atol=1e-6, rtol=0.0)

@@ -1,7 +1,9 @@
 """Stage IV, global optimization of cameras and egocentric trajectories (thesis ch. 6, digest §6.1).
 
 Variables, per sample ``b`` of a batch: the egocentric trajectory ``psi [B, T]`` (dx, dy, z, 6D tilt, heading
-change as an angle) and per-frame world-to-camera extrinsics (6D rotation, translation). Body poses stay as
+change as an angle) and per-frame cameras, held as the root's pose in the camera frame (6D rotation
+``R_c R_root``, position ``R_c tau + t_c``; the world extrinsics follow from the trajectory, see
+:func:`optimize`). The first frame's xy and heading (the world gauge) are not optimized. Body poses stay as
 the infiller gave them, so the joints are ``X_t = R_root_t L_t + tau_t`` with the root-frame joints ``L``
 fixed. The energy (every residual divided by a scale of its expected size, so weights near 1 balance):
 
@@ -118,25 +120,33 @@ def _differences(x: torch.Tensor, valid: torch.Tensor, order: int) -> tuple[torc
 
 def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_rot6: torch.Tensor,
            cam_trans: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-    """The energy of the module docstring for the current variables; returns (scalar, terms)."""
+    """The energy of the module docstring for a trajectory and world-to-camera extrinsics (6D rotation,
+    translation); returns (scalar, terms)."""
     pos, rot = ego_to_global(_ego_from_angle_form(traj))
     cam_rot = rot6d_to_matrix(cam_rot6)
-    joints = torch.einsum("btij,btnj->btni", rot, prob.local_joints) + pos[..., None, :]
-    cam = torch.einsum("btij,btnj->btni", cam_rot, joints) + cam_trans[..., None, :]
+    rel_pos = torch.einsum("btij,btj->bti", cam_rot, pos) + cam_trans
+    return _energy(cfg, prob, traj, pos, cam_rot @ rot, rel_pos, cam_rot)
+
+
+def _energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], pos: torch.Tensor, rel_rot: torch.Tensor,
+            rel_pos: torch.Tensor, cam_rot: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+    """:func:`energy` from the root positions ``pos`` of ``traj``, the root's camera-frame pose ``(rel_rot =
+    R_c R_root, rel_pos = R_c tau + t_c)`` and the camera rotations ``R_c``. The data terms see the relative
+    pose only, and the camera centres are ``tau - R_c^T rel_pos``: no difference of large world coordinates."""
+    cam = torch.einsum("btij,btnj->btni", rel_rot, prob.local_joints) + rel_pos[..., None, :]
     k = prob.intrinsics
     uv = cam[..., :2] / cam[..., 2:].clamp(min=1e-3) * k[:, None, None, [0, 1], [0, 1]] + k[:, None, None, :2, 2]
     e2d = _masked_mean(((uv - prob.kp2d) / cfg.s_px).pow(2).sum(-1), prob.kp_weight)
     vis, valid = prob.visible, prob.valid
-    e_rot = _masked_mean(((cam_rot @ rot - prob.est_rot) / cfg.s_rot).pow(2).sum((-1, -2)), vis)
-    root_cam = torch.einsum("btij,btj->bti", cam_rot, pos) + cam_trans
-    e_trans = _masked_mean(((root_cam - prob.est_pos) / cfg.s_trans).pow(2).sum(-1), vis)
+    e_rot = _masked_mean(((rel_rot - prob.est_rot) / cfg.s_rot).pow(2).sum((-1, -2)), vis)
+    e_trans = _masked_mean(((rel_pos - prob.est_pos) / cfg.s_trans).pow(2).sum(-1), vis)
     ref = _ego_angle_form(prob.ego)
     scales = {"dxy": cfg.s_dxy, "z": cfg.s_z, "tilt": cfg.s_tilt, "dphi": cfg.s_dphi}
     after_first = valid.clone()
     after_first[:, 0] = 0.0  # the initial xy and heading are the world gauge: free (height and tilt are not)
     masks = {"dxy": after_first, "z": valid, "tilt": valid, "dphi": after_first}
     e_reg = sum(_masked_mean(((traj[k] - ref[k]) / s).pow(2).sum(-1), masks[k]) for k, s in scales.items())
-    centers = -torch.einsum("btji,btj->bti", cam_rot, cam_trans)
+    centers = pos - torch.einsum("btji,btj->bti", cam_rot, rel_pos)
     change, both = _differences(cam_rot, valid, cfg.cam_smooth_order)
     change = change.pow(2).sum((-1, -2)) + _differences(centers, valid, cfg.cam_smooth_order)[0].pow(2).sum(-1)
     e_smooth = _masked_mean(change, both) / cfg.s_cam**2
@@ -148,24 +158,45 @@ def energy(cfg: OptimConfig, prob: Problem, traj: dict[str, torch.Tensor], cam_r
     return total, {k: float(v.detach()) for k, v in terms.items()}
 
 
+def _freeze_gauge(traj: dict[str, torch.Tensor]) -> None:
+    """Zero the gradient of the first frame's xy and heading: moving them moves the whole solution rigidly (the
+    cameras are carried along), so their gradient is round-off, which Adam would turn into lr-sized steps."""
+    for key in ("dxy", "dphi"):
+        if traj[key].grad is not None:
+            traj[key].grad[:, 0] = 0.0
+
+
 def optimize(cfg: OptimConfig, prob: Problem, cam_rot: np.ndarray, cam_trans: np.ndarray, progress: bool = False
              ) -> tuple[torch.Tensor, dict[str, float]]:
     """Run both stages from initial cameras ``[B, T, 3, 3]``, ``[B, T, 3]``; returns the optimized egocentric
-    trajectories ``[B, T, 11]`` and the final energy terms."""
+    trajectories ``[B, T, 11]`` and the final energy terms.
+
+    The variables are the trajectory and each camera *relative to the root* (the root's camera-frame rotation
+    and position), not the world extrinsics: the 2D and camera-frame terms then depend on the relative poses
+    only, and moving the trajectory carries the cameras along. With world extrinsics as variables, a rotation
+    turned each camera about the world origin (metres away from the person) and every trajectory step had to
+    be matched by the cameras of all later frames, so 450 Adam steps did not come near the minimum.
+    """
     from tqdm import tqdm
 
     traj = {k: v.detach().clone().requires_grad_(True) for k, v in _ego_angle_form(prob.ego).items()}
-    rot6 = torch.tensor(matrix_to_6d(cam_rot), dtype=torch.float32, requires_grad=True)
-    trans = torch.tensor(cam_trans, dtype=torch.float32, requires_grad=True)
-    stages = [([rot6, trans], cfg.lr_cam, cfg.iters_cam), ([rot6, trans, *traj.values()], cfg.lr_all, cfg.iters_all)]
+    pos0, rot0 = ego_to_global(prob.ego)
+    rot_c, trans_c = torch.tensor(cam_rot, dtype=torch.float32), torch.tensor(cam_trans, dtype=torch.float32)
+    rel6 = torch.as_tensor(matrix_to_6d((rot_c @ rot0).numpy())).requires_grad_(True)
+    rel_pos = (torch.einsum("btij,btj->bti", rot_c, pos0) + trans_c).requires_grad_(True)
+    stages = [([rel6, rel_pos], cfg.lr_cam, cfg.iters_cam),
+              ([rel6, rel_pos, *traj.values()], cfg.lr_all, cfg.iters_all)]
     terms: dict[str, float] = {}
     bar = tqdm(total=cfg.iters_cam + cfg.iters_all, desc="global optimization", disable=not progress, leave=False)
     for params, lr, iters in stages:
         opt = torch.optim.Adam(params, lr=lr)
         for _ in range(iters):
-            total, terms = energy(cfg, prob, traj, rot6, trans)
+            pos, rot = ego_to_global(_ego_from_angle_form(traj))
+            rel_rot = rot6d_to_matrix(rel6)
+            total, terms = _energy(cfg, prob, traj, pos, rel_rot, rel_pos, rel_rot @ rot.transpose(-1, -2))
             opt.zero_grad()
             total.backward()
+            _freeze_gauge(traj)
             opt.step()
             bar.update()
     bar.close()
