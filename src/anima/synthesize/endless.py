@@ -11,11 +11,11 @@ A fall (or a blown-up simulation) counts in ``falls`` and is recovered from in o
 - ``recover_from`` given (the default of ``anima synthesize``, :class:`Recovery`): the segment ends at the
   fall, and the loop restarts from a window of *real mocap* (``PAST + 1`` frames of that clip, which the
   CLI makes the start clip, at a seeded random frame), turned and moved so that its last frame stands where
-  the fallen humanoid's root is and faces its heading, and lifted so no geom of it is under the floor. The humanoid goes on from that
-  last frame with the mocap's velocity, and kappa's next past is the window: a past of its training
-  distribution, from a standing state the tracker was trained to start from. Without it the falls cascade
-  (docs/results/synthesize.md): kappa's reference at the fall is often a pose no human holds, and a past of
-  a fallen body makes kappa propose more of them.
+  the fallen humanoid's root is and faces its heading, and lifted so no geom of it is under the floor. The
+  humanoid goes on from that last frame with the mocap's velocity, and kappa's next past is the window: a
+  past of its training distribution, from a standing state the tracker was trained to start from. Without
+  it the falls cascade (docs/results/synthesize.md): kappa's reference at the fall is often a pose no human
+  holds, and a past of a fallen body makes kappa propose more of them.
 - ``recover_from=None`` (``--recovery reference``, the thesis's plain loop): the humanoid is reset onto
   kappa's reference at that frame (:func:`anima.track.follow.follow_motion`) and the segment goes on; kappa's
   next past holds the reference up to the reset and the simulation after it.
