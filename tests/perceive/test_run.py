@@ -82,6 +82,28 @@ def test_run_tracked_with_refine_adds_the_refined_rows(tmp_path, tiny_run, capsy
     assert out["rows"]["refined"]["mpjpe"] != pytest.approx(out["rows"]["reference"]["mpjpe"], rel=1e-3)
 
 
+def test_run_tracked_on_a_fitted_body_simulates_that_body(tmp_path, tiny_run, capsys):
+    src = _write_input(tmp_path / "kp.npz", frames=20)
+    poses = tmp_path / "poses.npz"
+    assert main(["perceive", "run", str(src), "--model", "tracked", "--body", "segments", "-o",
+                 str(tmp_path / "out.mp4"), "--out-npz", str(poses), "--run", str(tiny_run), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames"] == 10 and set(out["rows"]) == {"tracked", "tracked_bones", "reference", "smoothed",
+                                                        "kinematic"}
+    with np.load(poses) as f:
+        joints = f["joints_3d"]
+    thigh = np.linalg.norm(joints[:, 9] - joints[:, 8], axis=-1)  # lhip -> lknee: rigid, the fitted body's
+    np.testing.assert_allclose(thigh, thigh[0], atol=1e-6)
+    assert abs(thigh[0] - 0.383) > 1e-3  # not cmu08's thigh
+
+
+def test_body_needs_the_tracked_model(tmp_path, tiny_run, capsys):
+    src = _write_input(tmp_path / "kp.npz")
+    assert main(["perceive", "run", str(src), "--body", "segments", "-o", str(tmp_path / "o.mp4"), "--run",
+                 str(tiny_run)]) != 0
+    assert "--body needs --model tracked" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(("override", "message"), [
     ({"keypoints_2d": np.zeros((12, 17, 2))}, r"keypoints_2d: expected shape \[T, 15, 2\], got \[12, 17, 2\]"),
     ({"K": None}, r"missing key 'K'"),
