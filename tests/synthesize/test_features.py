@@ -14,7 +14,10 @@ from anima.synthesize.features import (
     YAW_RATE,
     clip_features,
     features_to_qpos,
+    qpos_features,
     start_of,
+    turned_to,
+    twist_heading,
     wrap_angle,
 )
 
@@ -57,6 +60,21 @@ def test_features_do_not_depend_on_where_the_clip_starts_or_faces():
     a = clip_features(_clip(yaw0=0.3))
     b = clip_features(_clip(yaw0=2.5, offset=(4.0, -7.0)))
     np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_a_turned_clip_ends_at_the_given_place_and_heading_with_its_features_unchanged():
+    clip = _clip(frames=12, yaw0=0.3)
+    qpos = np.concatenate([clip.root_pos, clip.root_quat, clip.angles], axis=1)
+    moved = turned_to(qpos, np.array([4.0, -2.0]), 2.5)
+    np.testing.assert_allclose(moved[-1, :2], [4.0, -2.0], atol=1e-12)
+    assert wrap_angle(twist_heading(moved[-1, 3:7]) - 2.5) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(qpos_features(moved, FPS), qpos_features(qpos, FPS), atol=1e-5)
+    np.testing.assert_array_equal(moved[:, 2], qpos[:, 2])  # heights and hinges kept
+    np.testing.assert_array_equal(moved[:, 7:], qpos[:, 7:])
+    # a rigid turn: the path's length and shape are the same, and it did turn (by 2.5 - 0.3 - 0.8 * 11 / 30)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(moved[:, :2], axis=0), axis=1),
+                               np.linalg.norm(np.diff(qpos[:, :2], axis=0), axis=1), atol=1e-12)
+    assert np.abs(moved[0, :2] - moved[-1, :2] - (qpos[0, :2] - qpos[-1, :2])).max() > 0.05
 
 
 def test_integration_inverts_the_features_exactly():
