@@ -21,6 +21,7 @@ from anima.humanoid import (
 from anima.humanoid.joint_map import match_names, match_roles
 from anima.humanoid.report import clips_under
 from anima.motion import Joint, Skeleton, load_motion, write_bvh
+from tests.sweep import clip_sweep
 
 CMU_BVH_NAMES = {
     "root": "Hips", "lowerback": "LowerBack", "upperback": "Spine", "thorax": "Spine1", "lowerneck": "Neck",
@@ -218,12 +219,14 @@ def test_every_shared_humanoid_clip_retargets_onto_cmu08(data_dir):
     # CMU ASF clips keep today's angles, so the rotations cmu08 locks (lowerback, thorax, head) are lost there:
     # python -m anima.humanoid.report measured clip means >= 0.886 on them, >= 0.985 on every other rig
     target = load_preset("cmu08")
+    clips = clips_under(data_dir / "mocap")
+    assert len(clips) >= 270
     clip_means = {}
-    for path in clips_under(data_dir / "mocap"):
+    for path in clip_sweep(clips):
         motion = load_motion(path)
         moved = retarget(motion, target)
         cosines = bone_direction_cosines(motion, moved, joint_map_between(motion.skeleton, target)[0])
         clip_means[path.name] = float(np.mean(list(cosines.values())))
         assert np.all(np.isfinite(moved.angles)), path
     worst = sorted(clip_means.items(), key=lambda kv: kv[1])[:5]
-    assert len(clip_means) >= 270 and worst[0][1] > 0.85, worst
+    assert worst[0][1] > 0.85, worst

@@ -9,6 +9,7 @@ from anima.motion import load_motion, read_bvh, write_bvh
 from anima.motion.asf_amc import CMU_TO_METERS, read_asf
 from anima.motion.deepmimic import read_deepmimic
 from anima.paths import ASSETS, MOCAP_ASSETS
+from tests.sweep import clip_sweep
 
 
 def test_shipped_walk_facts(walk):
@@ -94,7 +95,7 @@ def _all_clips(root):
 def test_every_shared_clip_parses(data_dir):
     clips = _all_clips(data_dir)
     assert len(clips) >= 86
-    for path in clips:
+    for path in clip_sweep(clips):
         m = load_motion(path)
         assert m.num_frames > 1, path
         assert np.all(np.isfinite(m.global_positions())), path
